@@ -1,0 +1,30 @@
+"""``paidvit config show CONFIG [--set key=value ...]``."""
+
+from __future__ import annotations
+
+import argparse
+
+from .config import config_to_yaml, load_config
+
+
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    """The ``--set key=value`` option shared by every command that reads a config."""
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="override a config value by its dotted key, e.g. --set train.epochs=3 (repeatable)",
+    )
+
+
+def _show(args: argparse.Namespace) -> int:
+    print(config_to_yaml(load_config(args.config, args.overrides)), end="")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("config", help="inspect configurations")
+    sub = parser.add_subparsers(dest="config_command", metavar="ACTION")
+    sub.required = True
+    show = sub.add_parser("show", help="print the resolved configuration tree")
+    show.add_argument("config", nargs="?", help="YAML file under configs/ (default: schema defaults)")
+    add_set_argument(show)
+    show.set_defaults(func=_show)

@@ -1,0 +1,1 @@
+"""SPEED+ data: reader, validation, crops, augmentation and loading."""

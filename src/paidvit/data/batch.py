@@ -1,0 +1,86 @@
+"""The batch structure shared by the data pipeline, the model's training step and the losses.
+
+One :class:`PoseView` holds a batch of crops with their exact targets; a
+:class:`PoseBatch` holds the plain view and, when the config asks (G3), the strong
+photometric view of the same geometric crop (for L_ppc) and the in-plane rotated view
+(for L_se2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import torch
+from torch import Tensor
+
+
+@dataclass
+class PoseView:
+    """A batch of B crops of one kind of view, with exact targets for that crop.
+
+    Attributes:
+        image: ``(B, 3, H, W)`` float, three identical channels normalised with the
+            backbone's mean/std.
+        crop: ``(B, 3)`` ``(crop_cx, crop_cy, s)`` in full-image pixels.
+        K: ``(B, 3, 3)`` intrinsics of the (possibly rotated) full image.
+        dist: ``(B, 5)`` OpenCV distortion ``(k1, k2, p1, p2, k3)``.
+        R_cam_obj: ``(B, 3, 3)``; t_cam_obj: ``(B, 3)`` metres — the label pose of this view.
+        U: ``(B, 3)`` and r6d: ``(B, 6)`` — :func:`paidvit.geometry.encode_pose` targets.
+        mask: ``(B, 1, Hm, Wm)`` float in {0, 1}, Hm = 4 × patch grid.
+        has_mask: ``(B,)`` bool — False where the dataset has no mask for the image.
+        illum: ``(B, K)`` illumination targets of the augmentation applied, in [0, 1].
+    """
+
+    image: Tensor
+    crop: Tensor
+    K: Tensor
+    dist: Tensor
+    R_cam_obj: Tensor
+    t_cam_obj: Tensor
+    U: Tensor
+    r6d: Tensor
+    mask: Tensor
+    has_mask: Tensor
+    illum: Tensor
+
+    def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseView:
+        return replace(
+            self, **{f.name: getattr(self, f.name).to(device, non_blocking=non_blocking)
+                     for f in fields(self)}
+        )
+
+
+@dataclass
+class PoseBatch:
+    """Everything one training or evaluation step consumes.
+
+    Attributes:
+        plain: the view every stage uses (the *weak* photometric view when paired).
+        strong: the strong photometric view of exactly the same geometric crop as
+            ``plain`` (same crop, labels and mask; other pixels and illum), or None.
+        rotated: the view rotated in-plane by ``theta_rad`` about the principal point,
+            with its own exact labels (``R' = Rz(θ) R``, ``t' = Rz(θ) t``), or None.
+        theta_rad: ``(B,)`` the in-plane angle of ``rotated``, or None.
+        index: ``(B,)`` int64 sample indices in the dataset.
+        filenames: the B image file names.
+    """
+
+    plain: PoseView
+    strong: PoseView | None = None
+    rotated: PoseView | None = None
+    theta_rad: Tensor | None = None
+    index: Tensor | None = None
+    filenames: list[str] | None = None
+
+    def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseBatch:
+        def move(x):
+            return None if x is None else x.to(device, non_blocking=non_blocking)
+
+        return PoseBatch(
+            plain=self.plain.to(device, non_blocking),
+            strong=move(self.strong),
+            rotated=move(self.rotated),
+            theta_rad=move(self.theta_rad),
+            index=move(self.index),
+            filenames=self.filenames,
+        )

@@ -1,0 +1,68 @@
+"""Square crops around the target and the affine that resamples them (SPEC §4).
+
+A crop is ``(..., 3)`` = ``(crop_cx, crop_cy, s)`` in full-image pixels: a square of
+side ``s`` centred on ``(crop_cx, crop_cy)``. Its input image of ``out_size`` pixels
+maps the continuous crop square ``[c − s/2, c + s/2]`` onto ``[−0.5, out_size − 0.5]``
+(pixel-centre convention on both sides).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def box_from_points(uv: Tensor, image_size: tuple[int, int] | None = None) -> Tensor:
+    """Axis-aligned box ``(..., 4)`` = ``(x1, y1, x2, y2)`` around pixels ``(..., N, 2)``.
+
+    With ``image_size`` = (width, height) the box is clipped to the image
+    ``[-0.5, W - 0.5] × [-0.5, H - 0.5]``.
+    """
+    lo = uv.amin(dim=-2)
+    hi = uv.amax(dim=-2)
+    box = torch.cat((lo, hi), dim=-1)
+    if image_size is not None:
+        w, h = image_size
+        limits_lo = torch.tensor([-0.5, -0.5, -0.5, -0.5], dtype=uv.dtype, device=uv.device)
+        limits_hi = torch.tensor([w - 0.5, h - 0.5, w - 0.5, h - 0.5], dtype=uv.dtype, device=uv.device)
+        box = torch.minimum(torch.maximum(box, limits_lo), limits_hi)
+    return box
+
+
+def crop_from_box(box: Tensor, pad: float | Tensor = 1.2) -> Tensor:
+    """Square crop ``(..., 3)`` centred on the box ``(..., 4)``, side ``pad · max(w, h)``."""
+    x1, y1, x2, y2 = box.unbind(-1)
+    side = torch.maximum(x2 - x1, y2 - y1) * pad
+    return torch.stack((0.5 * (x1 + x2), 0.5 * (y1 + y2), side), dim=-1)
+
+
+def crop_to_input_affine(crop: Tensor, out_size: int) -> Tensor:
+    """Affine ``(..., 2, 3)`` from full-image pixels to crop-input pixels.
+
+    ``x_in = (u − c_x + s/2) · out/s − 0.5`` (and likewise for v).
+    """
+    cx, cy, s = crop.unbind(-1)
+    scale = out_size / s
+    zero = torch.zeros_like(scale)
+    row0 = torch.stack((scale, zero, (s / 2 - cx) * scale - 0.5), dim=-1)
+    row1 = torch.stack((zero, scale, (s / 2 - cy) * scale - 0.5), dim=-1)
+    return torch.stack((row0, row1), dim=-2)
+
+
+def apply_affine(A: Tensor, uv: Tensor) -> Tensor:
+    """Apply affines ``(..., 2, 3)`` to points ``(..., 2)``."""
+    return (A[..., :2] @ uv.unsqueeze(-1)).squeeze(-1) + A[..., 2]
+
+
+def compose_affine(A_second: Tensor, A_first: Tensor) -> Tensor:
+    """The affine ``(..., 2, 3)`` of applying ``A_first`` then ``A_second``."""
+    lin = A_second[..., :2] @ A_first[..., :2]
+    off = (A_second[..., :2] @ A_first[..., 2:]).squeeze(-1) + A_second[..., 2]
+    return torch.cat((lin, off.unsqueeze(-1)), dim=-1)
+
+
+def invert_affine(A: Tensor) -> Tensor:
+    """Inverse ``(..., 2, 3)`` of the affines ``(..., 2, 3)``."""
+    lin_inv = torch.linalg.inv(A[..., :2])
+    off = -(lin_inv @ A[..., 2:]).squeeze(-1)
+    return torch.cat((lin_inv, off.unsqueeze(-1)), dim=-1)
