@@ -262,7 +262,9 @@ def _validate(cfg: Config) -> None:
         raise UserError("config keys 'data.train_pad_min' > 'data.train_pad_max'")
 
 
-def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Config:
+def load_config(
+    path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+) -> Config:
     """Load a config: schema defaults ← YAML chain ← ``key=value`` overrides.
 
     Raises :class:`UserError` naming the file and dotted key on an unknown key, a wrong

@@ -10,7 +10,11 @@ from .config import config_to_yaml, load_config
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     """The ``--set key=value`` option shared by every command that reads a config."""
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a config value by its dotted key, e.g. --set train.epochs=3 (repeatable)",
     )
 
@@ -25,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="config_command", metavar="ACTION")
     sub.required = True
     show = sub.add_parser("show", help="print the resolved configuration tree")
-    show.add_argument("config", nargs="?", help="YAML file under configs/ (default: schema defaults)")
+    show.add_argument(
+        "config", nargs="?", help="YAML file under configs/ (default: schema defaults)"
+    )
     add_set_argument(show)
     show.set_defaults(func=_show)

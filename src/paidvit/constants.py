@@ -23,9 +23,18 @@ TANGO_KEYPOINTS_M: tuple[tuple[float, float, float], ...] = (
 
 # Edges of the Tango wireframe between keypoint indices (for overlays).
 TANGO_WIREFRAME_EDGES: tuple[tuple[int, int], ...] = (
-    (0, 1), (1, 2), (2, 3), (3, 0),
-    (4, 5), (5, 6), (6, 7), (7, 4),
-    (0, 4), (1, 5), (2, 6), (3, 7),
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 0),
+    (4, 5),
+    (5, 6),
+    (6, 7),
+    (7, 4),
+    (0, 4),
+    (1, 5),
+    (2, 6),
+    (3, 7),
 )
 
 # --- SPEED+ camera (fact), SPEC §3 ------------------------------------------------------

@@ -38,7 +38,9 @@ def translation_error_m(t_pred: ArrayLike, t_gt: ArrayLike) -> np.ndarray:
     return np.linalg.norm(tp - tg, axis=1)
 
 
-def relative_translation_error(t_pred: ArrayLike, t_gt: ArrayLike, apply_threshold: bool) -> np.ndarray:
+def relative_translation_error(
+    t_pred: ArrayLike, t_gt: ArrayLike, apply_threshold: bool
+) -> np.ndarray:
     """Official ``e_t = ‖t̂ − t‖ / ‖t‖`` ``(N,)``, zeroed below 2.173e-3 if ``apply_threshold``."""
     tg = _as_batch(t_gt, 3, "t_gt")
     e = translation_error_m(t_pred, tg) / np.linalg.norm(tg, axis=1)
@@ -56,7 +58,9 @@ def rotation_error_rad(q_pred: ArrayLike, q_gt: ArrayLike) -> np.ndarray:
     return 2.0 * np.arccos(dot)
 
 
-def official_rotation_error(q_pred: ArrayLike, q_gt: ArrayLike, apply_threshold: bool) -> np.ndarray:
+def official_rotation_error(
+    q_pred: ArrayLike, q_gt: ArrayLike, apply_threshold: bool
+) -> np.ndarray:
     """Official ``e_q`` (radians) ``(N,)``, zeroed below 0.169° if ``apply_threshold``."""
     e = rotation_error_rad(q_pred, q_gt)
     if apply_threshold:

@@ -83,6 +83,9 @@ def scale_intrinsics(K: Tensor, sx: float, sy: float) -> Tensor:
 
     With the pixel-centre convention a pixel centre ``u`` maps to ``(u + 0.5) s − 0.5``.
     """
-    S = torch.tensor([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1]],
-                     dtype=K.dtype, device=K.device)
+    S = torch.tensor(
+        [[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1]],
+        dtype=K.dtype,
+        device=K.device,
+    )
     return S @ K

@@ -24,7 +24,9 @@ def box_from_points(uv: Tensor, image_size: tuple[int, int] | None = None) -> Te
     if image_size is not None:
         w, h = image_size
         limits_lo = torch.tensor([-0.5, -0.5, -0.5, -0.5], dtype=uv.dtype, device=uv.device)
-        limits_hi = torch.tensor([w - 0.5, h - 0.5, w - 0.5, h - 0.5], dtype=uv.dtype, device=uv.device)
+        limits_hi = torch.tensor(
+            [w - 0.5, h - 0.5, w - 0.5, h - 0.5], dtype=uv.dtype, device=uv.device
+        )
         box = torch.minimum(torch.maximum(box, limits_lo), limits_hi)
     return box
 

@@ -15,7 +15,7 @@ from .rotations import quat_to_rotmat, rotmat_to_quat
 
 
 def speedplus_label_to_pose(q_vbs2tango: Tensor, r_vo2to_vbs: Tensor) -> tuple[Tensor, Tensor]:
-    """Label quaternion ``(..., 4)`` wxyz and translation ``(..., 3)`` m → ``(R_cam_obj, t_cam_obj)``."""
+    """Label ``q`` ``(..., 4)`` wxyz and ``r`` ``(..., 3)`` metres → ``(R_cam_obj, t_cam_obj)``."""
     return quat_to_rotmat(q_vbs2tango), r_vo2to_vbs
 
 

@@ -30,7 +30,9 @@ def depth_reference_m(K: Tensor, crop: Tensor, depth_ref_m: float = 1.0) -> Tens
 
 def _check_target(rotation_target: str) -> None:
     if rotation_target not in ROTATION_TARGETS:
-        raise ValueError(f"rotation_target must be one of {ROTATION_TARGETS}, got {rotation_target!r}")
+        raise ValueError(
+            f"rotation_target must be one of {ROTATION_TARGETS}, got {rotation_target!r}"
+        )
 
 
 def encode_pose(
@@ -62,7 +64,11 @@ def encode_pose(
 
 
 def recover_translation(
-    U: Tensor, K: Tensor, dist: Tensor | None, crop: Tensor, depth_ref_m: float = 1.0,
+    U: Tensor,
+    K: Tensor,
+    dist: Tensor | None,
+    crop: Tensor,
+    depth_ref_m: float = 1.0,
     iterations: int = UNDISTORT_ITERATIONS,
 ) -> Tensor:
     """``U`` ``(..., 3)`` → ``t_cam_obj`` ``(..., 3)`` metres (undistorting the centre)."""

@@ -13,7 +13,9 @@ from torch import Tensor
 from .rotations import rotz
 
 
-def se2_rotate_pose(R_cam_obj: Tensor, t_cam_obj: Tensor, theta_rad: Tensor) -> tuple[Tensor, Tensor]:
+def se2_rotate_pose(
+    R_cam_obj: Tensor, t_cam_obj: Tensor, theta_rad: Tensor
+) -> tuple[Tensor, Tensor]:
     """Exact labels of the view rotated by ``theta_rad`` ``(...)``: ``(Rz R, Rz t)``."""
     Rz = rotz(theta_rad)
     return Rz @ R_cam_obj, (Rz @ t_cam_obj.unsqueeze(-1)).squeeze(-1)
