@@ -40,7 +40,9 @@ class SPMConfig:
     """Stochastic patch masking: Bernoulli(p) patches get ``+beta`` on log σ² (training only)."""
 
     p: float = 0.15
+    """Fraction of patches masked per image; 0 turns SPM off (needed when model.paup is off)."""
     beta: float = 4.0
+    """log σ² offset: a masked patch's PAUP weight is multiplied by exp(−β/2) ≈ 0.14."""
 
 
 @dataclass
@@ -65,6 +67,8 @@ class ModelConfig:
     nll: bool = True
     """Heteroscedastic regression: the pose head also predicts 9 log-variances."""
     mask_head: bool = True
+    mask_channels: int = 128
+    """Channels of the mask head's first conv block (the second has half)."""
     illum_head: bool = True
     rotation_target: str = "apparent"
     """``apparent`` (allocentric, SPEC §5) or ``camera`` (egocentric)."""
@@ -98,6 +102,8 @@ class FPMConfig:
 
 @dataclass
 class AugmentConfig:
+    """Photometric augmentation of training crops (see paidvit.data.photometric)."""
+
     enabled: bool = True
     brightness: TransformConfig = field(default_factory=lambda: TransformConfig(0.5, -0.25, 0.25))
     contrast: TransformConfig = field(default_factory=lambda: TransformConfig(0.5, 0.6, 1.4))
@@ -110,6 +116,8 @@ class AugmentConfig:
     erase: TransformConfig = field(default_factory=lambda: TransformConfig(0.2, 0.02, 0.15))
     jpeg: TransformConfig = field(default_factory=lambda: TransformConfig(0.3, 30.0, 95.0))
     fpm: FPMConfig = field(default_factory=FPMConfig)
+    weak_scale: float = 0.5
+    """Weak view (paired views): probabilities × this, ranges pulled towards identity by it."""
 
 
 @dataclass
@@ -159,6 +167,13 @@ class LossConfig:
     nll_logvar_min: float = -8.0
     nll_logvar_max: float = 8.0
     """Clamp of the predicted log-variances in the NLL (the stabiliser)."""
+    illum_beta: float = 0.05
+    """Smooth-L1 transition of L_illum (targets scaled to about [0, 1])."""
+    kpt_beta: float = 0.01
+    """Smooth-L1 transition of L_ppc and L_se2, in crop sides (0.01 ≈ 2 px at 224 input)."""
+    consistency_fraction: float = 0.5
+    """Share of the batch (the first ⌈f·B⌉ samples) on which the strong and rotated views
+    are run for L_ppc / L_se2; 1.0 uses every sample (≈3 forward passes per step)."""
 
 
 @dataclass
