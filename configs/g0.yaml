@@ -2,6 +2,7 @@
 _base_: base.yaml
 model:
   idtd: false
+  token_source: T1-raw-z   # no IDTD: the pose reads the raw CLS token
   paup: false
   spm: {p: 0.0}
   nll: false

@@ -2,6 +2,7 @@
 _base_: g1.yaml
 model:
   idtd: true
+  token_source: T0-s
   paup: true
   spm: {p: 0.15, beta: 4.0}
   nll: true

@@ -1,0 +1,40 @@
+"""Projected Tango keypoints and their crop-normalised disagreement (shared by L_ppc and L_se2)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from ..constants import TANGO_KEYPOINTS_M
+from ..geometry import project_points
+
+MIN_DEPTH_M = 0.05
+"""Keypoints of a wildly wrong predicted pose are kept at least this far in front of the
+camera before projection, so early-training predictions cannot divide by ~0."""
+
+
+def project_keypoints(
+    R_cam_obj: Tensor, t_cam_obj: Tensor, K: Tensor, dist: Tensor | None
+) -> Tensor:
+    """The 11 Tango keypoints seen with pose ``(R (B, 3, 3), t (B, 3))`` → pixels ``(B, 11, 2)``.
+
+    Distorted projection through :func:`paidvit.geometry.project_points`
+    (``K (B, 3, 3)``, ``dist (B, 5)`` or None); depths are floored at :data:`MIN_DEPTH_M`.
+    """
+    kpts = torch.tensor(TANGO_KEYPOINTS_M, dtype=R_cam_obj.dtype, device=R_cam_obj.device)
+    x_cam = kpts @ R_cam_obj.transpose(-1, -2) + t_cam_obj[:, None]  # (B, 11, 3)
+    x_cam = torch.cat((x_cam[..., :2], x_cam[..., 2:].clamp_min(MIN_DEPTH_M)), dim=-1)
+    return project_points(x_cam, K[:, None], None if dist is None else dist[:, None])
+
+
+def keypoint_disagreement(
+    uv_student: Tensor, uv_teacher: Tensor, crop_side: Tensor, beta: float
+) -> Tensor:
+    """Mean Smooth-L1 of ``(uv_student − uv_teacher) / s`` over batch, 11 keypoints and u, v.
+
+    ``uv_*`` ``(B, 11, 2)`` pixels, ``crop_side`` ``(B,)`` pixels; the teacher is detached
+    here (stop-gradient); ``beta`` in crop sides.
+    """
+    s = crop_side[:, None, None]
+    return F.smooth_l1_loss(uv_student / s, uv_teacher.detach() / s, beta=beta)

@@ -1,0 +1,134 @@
+"""The PAID-ViT training objective ``L = Σ_k w_k L_k`` (SPEC §7), outside the model.
+
+:class:`PaidVitObjective` runs the model on the views a :class:`~paidvit.data.PoseBatch`
+carries — in **one** forward pass over the concatenated images (exactly equivalent to
+separate passes: nothing in the model mixes samples, and a single forward per step keeps
+DDP simple) — recovers the poses with :func:`paidvit.models.output_to_pose` and returns
+the weighted total and every term by name. A term with weight 0 is not computed.
+
+* plain view: L_rot, L_trans, L_mid (Smooth-L1, or NLL when the model predicts
+  log-variances), L_mask, L_illum, L_orth;
+* strong view (first ⌈f·B⌉ samples, f = ``consistency_fraction``): L_ppc against the
+  plain (weak) view, detached;
+* rotated view (first ⌈f·B⌉ samples): L_se2 against the plain view, detached.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from ..config import LossConfig, ModelConfig
+from ..data.batch import PoseBatch, PoseView
+from ..models import PaidVitOutput, output_to_pose
+from .illum import illum_loss
+from .mask import mask_loss
+from .mid import mid_nll_loss, mid_smooth_l1_loss
+from .orth import orth_loss
+from .ppc import ppc_loss
+from .rotation import rotation_loss
+from .se2 import se2_loss
+from .translation import translation_loss
+
+TERM_NAMES: tuple[str, ...] = ("rot", "trans", "mid", "mask", "illum", "orth", "ppc", "se2")
+"""Names of the terms, as in :class:`paidvit.config.LossConfig` and in the logs."""
+
+
+@dataclass
+class LossOutput:
+    """``total``: the weighted sum (with graph); ``terms``: each computed term, unweighted
+    and detached, by name; ``output``: the model's output on the plain view."""
+
+    total: Tensor
+    terms: dict[str, Tensor]
+    output: PaidVitOutput
+
+
+def _slice_output(out: PaidVitOutput, start: int, stop: int) -> PaidVitOutput:
+    """The samples ``start:stop`` of every batched field of an output."""
+    fields = {k: (None if v is None else v[start:stop]) for k, v in vars(out).items()}
+    return PaidVitOutput(**fields)
+
+
+class PaidVitObjective:
+    """``L = Σ_k w_k L_k`` over the batch's views; weights and Smooth-L1 betas from ``loss_cfg``.
+
+    ``model_cfg`` gives the rotation target and depth reference used to recover poses.
+    """
+
+    def __init__(self, loss_cfg: LossConfig, model_cfg: ModelConfig) -> None:
+        self.cfg = loss_cfg
+        self.weights = {name: float(getattr(loss_cfg, name)) for name in TERM_NAMES}
+        self.rotation_target = model_cfg.rotation_target
+        self.depth_ref_m = model_cfg.depth_ref_m
+        if not 0.0 < loss_cfg.consistency_fraction <= 1.0:
+            raise ValueError("loss.consistency_fraction must be in (0, 1]")
+
+    def _on(self, name: str) -> bool:
+        return self.weights[name] > 0
+
+    def _recover(self, pose: Tensor, view: PoseView, n: int) -> tuple[Tensor, Tensor]:
+        return output_to_pose(
+            pose, view.K[:n], view.dist[:n], view.crop[:n], self.rotation_target, self.depth_ref_m
+        )
+
+    def _extra_views(self, batch: PoseBatch) -> tuple[PoseView | None, PoseView | None, int]:
+        B = batch.plain.image.shape[0]
+        k = min(B, math.ceil(self.cfg.consistency_fraction * B))
+        strong = batch.strong if self._on("ppc") and batch.strong is not None else None
+        rotated = batch.rotated if self._on("se2") and batch.rotated is not None else None
+        return strong, rotated, k
+
+    def __call__(self, model: nn.Module, batch: PoseBatch) -> LossOutput:
+        plain = batch.plain
+        B = plain.image.shape[0]
+        strong, rotated, k = self._extra_views(batch)
+        images = [plain.image] + [v.image[:k] for v in (strong, rotated) if v is not None]
+        out_all: PaidVitOutput = model(
+            torch.cat(images) if len(images) > 1 else plain.image,
+            with_mask=self._on("mask"),
+            with_aux=self._on("illum") or self._on("orth"),
+        )
+        out = _slice_output(out_all, 0, B) if len(images) > 1 else out_all
+        R, t = self._recover(out.pose, plain, B)
+        terms = self._plain_terms(out, plain, R, t)
+        camera = (plain.K[:k], plain.dist[:k], plain.crop[:k])  # the plain view's, first k
+        start = B
+        if strong is not None:
+            R_s, t_s = self._recover(out_all.pose[start : start + k], strong, k)
+            terms["ppc"] = ppc_loss(R_s, t_s, R[:k], t[:k], *camera, self.cfg.kpt_beta)
+            start += k
+        if rotated is not None:
+            R_r, t_r = self._recover(out_all.pose[start : start + k], rotated, k)
+            theta = batch.theta_rad[:k]
+            terms["se2"] = se2_loss(R_r, t_r, theta, R[:k], t[:k], *camera, self.cfg.kpt_beta)
+        total = sum(self.weights[name] * value for name, value in terms.items())
+        return LossOutput(total, {n: v.detach() for n, v in terms.items()}, out)
+
+    def _plain_terms(
+        self, out: PaidVitOutput, view: PoseView, R: Tensor, t: Tensor
+    ) -> dict[str, Tensor]:
+        """The supervised terms and L_orth on the plain view (weight > 0 only)."""
+        cfg, terms = self.cfg, {}
+        if self._on("rot"):
+            terms["rot"] = rotation_loss(R, view.R_cam_obj)
+        if self._on("trans"):
+            terms["trans"] = translation_loss(t, view.t_cam_obj, cfg.trans_beta_m)
+        if self._on("mid"):
+            target = torch.cat((view.U, view.r6d), dim=-1)  # (B, 9)
+            if out.pose_logvar is not None:
+                terms["mid"] = mid_nll_loss(
+                    out.pose, out.pose_logvar, target, cfg.nll_logvar_min, cfg.nll_logvar_max
+                )
+            else:
+                terms["mid"] = mid_smooth_l1_loss(out.pose, target, cfg.mid_beta)
+        if self._on("mask") and out.mask_logits is not None:
+            terms["mask"] = mask_loss(out.mask_logits, view.mask, view.has_mask)
+        if self._on("illum") and out.illum is not None:
+            terms["illum"] = illum_loss(out.illum, view.illum, cfg.illum_beta)
+        if self._on("orth") and out.tokens_s is not None and out.tokens_l is not None:
+            terms["orth"] = orth_loss(out.tokens_s, out.tokens_l)
+        return terms
