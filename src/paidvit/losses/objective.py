@@ -11,6 +11,9 @@ the weighted total and every term by name. A term with weight 0 is not computed.
 * strong view (first ⌈f·B⌉ samples, f = ``consistency_fraction``): L_ppc against the
   plain (weak) view, detached;
 * rotated view (first ⌈f·B⌉ samples): L_se2 against the plain view, detached.
+
+L_ppc and L_se2 are computed when the batch carries their view (training batches of
+G3); an evaluation batch with only the plain view gives the other terms.
 """
 
 from __future__ import annotations
@@ -51,6 +54,12 @@ def _slice_output(out: PaidVitOutput, start: int, stop: int) -> PaidVitOutput:
     """The samples ``start:stop`` of every batched field of an output."""
     fields = {k: (None if v is None else v[start:stop]) for k, v in vars(out).items()}
     return PaidVitOutput(**fields)
+
+
+def _required(value: Tensor | None, term: str, what: str) -> Tensor:
+    if value is None:
+        raise ValueError(f"loss.{term} > 0 but the model returned no {what}")
+    return value
 
 
 class PaidVitObjective:
@@ -103,6 +112,8 @@ class PaidVitObjective:
             start += k
         if rotated is not None:
             R_r, t_r = self._recover(out_all.pose[start : start + k], rotated, k)
+            if batch.theta_rad is None:
+                raise ValueError("a batch with a rotated view needs theta_rad")
             theta = batch.theta_rad[:k]
             terms["se2"] = se2_loss(R_r, t_r, theta, R[:k], t[:k], *camera, self.cfg.kpt_beta)
         total = sum(self.weights[name] * value for name, value in terms.items())
@@ -125,10 +136,13 @@ class PaidVitObjective:
                 )
             else:
                 terms["mid"] = mid_smooth_l1_loss(out.pose, target, cfg.mid_beta)
-        if self._on("mask") and out.mask_logits is not None:
-            terms["mask"] = mask_loss(out.mask_logits, view.mask, view.has_mask)
-        if self._on("illum") and out.illum is not None:
-            terms["illum"] = illum_loss(out.illum, view.illum, cfg.illum_beta)
-        if self._on("orth") and out.tokens_s is not None and out.tokens_l is not None:
-            terms["orth"] = orth_loss(out.tokens_s, out.tokens_l)
+        if self._on("mask"):
+            logits = _required(out.mask_logits, "mask", "mask logits")
+            terms["mask"] = mask_loss(logits, view.mask, view.has_mask)
+        if self._on("illum"):
+            pred = _required(out.illum, "illum", "illumination predictions")
+            terms["illum"] = illum_loss(pred, view.illum, cfg.illum_beta)
+        if self._on("orth"):
+            S = _required(out.tokens_s, "orth", "structure tokens")
+            terms["orth"] = orth_loss(S, _required(out.tokens_l, "orth", "illumination tokens"))
         return terms
