@@ -1,0 +1,184 @@
+"""Per-image predictions of one domain, their scores and their CSV file.
+
+A :class:`DomainPredictions` holds, for the N images of one domain, the predicted and
+the label pose (quaternions scalar-first wxyz, translations ``t_cam_obj`` in metres) and,
+when the run produced them, the pose-head residuals and log-variances (for the
+σ-calibration plot) and the IoU of the box the crop was taken from. Scores come only
+from :func:`paidvit.metrics.speed_score`; the official thresholds are applied on the
+hardware-in-the-loop domains (lightbox, sunlamp) and not on synthetic validation.
+
+``predictions.csv`` has a header and one row per image: ``domain, filename, entry``, the
+prediction ``qw..qz, tx..tz``, the label ``qw_gt..tz_gt``, the errors ``E_t_m, E_R_deg``
+and the official-rule ``e_t, e_q, score`` of the domain's protocol, then the optional
+column groups ``box_iou``, ``res_*`` and ``logvar_*``. Floats are written with Python's
+shortest round-trip repr, so reading the file back gives the same numbers exactly.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import HIL_DOMAINS
+from ..errors import UserError
+from ..metrics import PoseScores, speed_score
+
+POSE_OUTPUT_NAMES: tuple[str, ...] = ("Ux", "Uy", "Uz", *(f"r6d_{i}" for i in range(6)))
+"""Names of the 9 pose-head outputs ``[Ux, Uy, Uz, r6d(6)]`` (SPEC §5)."""
+
+_Q, _T = ("qw", "qx", "qy", "qz"), ("tx", "ty", "tz")
+_POSE_COLUMNS = (*_Q, *_T, *(f"{c}_gt" for c in (*_Q, *_T)))
+_ERROR_COLUMNS = ("E_t_m", "E_R_deg", "e_t", "e_q", "score")
+_RES_COLUMNS = tuple(f"res_{n}" for n in POSE_OUTPUT_NAMES)
+_LOGVAR_COLUMNS = tuple(f"logvar_{n}" for n in POSE_OUTPUT_NAMES)
+
+
+def official_thresholds(domain: str) -> bool:
+    """Whether the official zeroing thresholds apply to ``domain`` (lightbox, sunlamp)."""
+    return domain in HIL_DOMAINS
+
+
+@dataclass
+class DomainPredictions:
+    """Predictions for the N images of one domain.
+
+    Attributes:
+        domain: canonical split name (``"synthetic/validation"``, ``"lightbox"``, ...).
+        filenames: N image file names; entries: ``(N,)`` int label-file entry indices.
+        q_pred, q_gt: ``(N, 4)`` wxyz; t_pred, t_gt: ``(N, 3)`` ``t_cam_obj`` metres.
+        residual: ``(N, 9)`` pose-head output minus its crop target, or None.
+        logvar: ``(N, 9)`` predicted log-variances of the pose-head outputs, or None.
+        box_iou: ``(N,)`` IoU of the crop's source box with the ground-truth box, or None.
+    """
+
+    domain: str
+    filenames: list[str]
+    entries: np.ndarray
+    q_pred: np.ndarray
+    t_pred: np.ndarray
+    q_gt: np.ndarray
+    t_gt: np.ndarray
+    residual: np.ndarray | None = None
+    logvar: np.ndarray | None = None
+    box_iou: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.filenames)
+
+    def scores(self, apply_thresholds: bool | None = None) -> PoseScores:
+        """Per-image errors; ``apply_thresholds`` None = the domain's protocol."""
+        if apply_thresholds is None:
+            apply_thresholds = official_thresholds(self.domain)
+        return speed_score(self.q_pred, self.t_pred, self.q_gt, self.t_gt, apply_thresholds)
+
+    def distance_m(self) -> np.ndarray:
+        """``‖t_gt‖`` ``(N,)`` metres."""
+        return np.linalg.norm(self.t_gt, axis=1)
+
+
+def concat_predictions(parts: Iterable[DomainPredictions]) -> DomainPredictions:
+    """Concatenate batches of one domain; an optional array is kept if every part has it."""
+    parts = list(parts)
+    if not parts:
+        raise ValueError("no predictions to concatenate")
+
+    def cat(name: str) -> np.ndarray | None:
+        arrays = [getattr(p, name) for p in parts]
+        return None if any(a is None for a in arrays) else np.concatenate(arrays)
+
+    return DomainPredictions(
+        domain=parts[0].domain,
+        filenames=[f for p in parts for f in p.filenames],
+        entries=np.concatenate([p.entries for p in parts]),
+        q_pred=cat("q_pred"), t_pred=cat("t_pred"), q_gt=cat("q_gt"), t_gt=cat("t_gt"),
+        residual=cat("residual"), logvar=cat("logvar"), box_iou=cat("box_iou"),
+    )  # fmt: skip
+
+
+def _columns(pred: DomainPredictions) -> list[str]:
+    cols = ["domain", "filename", "entry", *_POSE_COLUMNS, *_ERROR_COLUMNS]
+    if pred.box_iou is not None:
+        cols.append("box_iou")
+    if pred.residual is not None:
+        cols.extend(_RES_COLUMNS)
+    if pred.logvar is not None:
+        cols.extend(_LOGVAR_COLUMNS)
+    return cols
+
+
+def _rows(pred: DomainPredictions) -> Iterable[list[object]]:
+    s = pred.scores()
+    numeric = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
+    numeric += [a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score)]
+    numeric += [a[:, None] if a.ndim == 1 else a
+                for a in (pred.box_iou, pred.residual, pred.logvar) if a is not None]  # fmt: skip
+    table = np.concatenate(numeric, axis=1).astype(np.float64)
+    for name, entry, values in zip(pred.filenames, pred.entries, table, strict=True):
+        yield [pred.domain, name, int(entry), *(repr(float(v)) for v in values)]
+
+
+def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredictions]) -> Path:
+    """Write every domain's per-image rows to one CSV (header from the first domain)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    predictions = list(predictions)
+    columns = _columns(predictions[0]) if predictions else ["domain", "filename", "entry"]
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for pred in predictions:
+            if _columns(pred) != columns:
+                raise ValueError(f"{pred.domain}: predictions carry other optional columns")
+            writer.writerows(_rows(pred))
+    return path
+
+
+def _float_block(rows: list[dict[str, str]], names: tuple[str, ...], path: Path) -> np.ndarray:
+    out = np.empty((len(rows), len(names)))
+    for i, row in enumerate(rows):
+        for j, name in enumerate(names):
+            try:
+                out[i, j] = float(row[name])
+            except (TypeError, ValueError):
+                raise UserError(f"{path}: row {i + 2}: column {name!r} is not a number") from None
+    return out
+
+
+def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
+    """Read :func:`write_predictions_csv`'s file back, one :class:`DomainPredictions` per domain.
+
+    The stored errors are not read: they are recomputed from the poses by :meth:`scores`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: predictions file not found")
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        header = tuple(reader.fieldnames or ())
+        rows = list(reader)
+    missing = [c for c in ("domain", "filename", "entry", *_POSE_COLUMNS) if c not in header]
+    if missing:
+        raise UserError(f"{path}: not a paidvit predictions file (no column {missing[0]!r})")
+    by_domain: dict[str, list[dict[str, str]]] = {}
+    for row in rows:
+        by_domain.setdefault(row["domain"], []).append(row)
+    out = []
+    for domain, group in by_domain.items():
+        poses = _float_block(group, _POSE_COLUMNS, path)
+
+        def optional(names: tuple[str, ...], group=group) -> np.ndarray | None:
+            return _float_block(group, names, path) if names[0] in header else None
+
+        iou = optional(("box_iou",))
+        out.append(DomainPredictions(
+            domain=domain, filenames=[r["filename"] for r in group],
+            entries=_float_block(group, ("entry",), path)[:, 0].astype(np.int64),
+            q_pred=poses[:, 0:4], t_pred=poses[:, 4:7], q_gt=poses[:, 7:11], t_gt=poses[:, 11:14],
+            residual=optional(_RES_COLUMNS), logvar=optional(_LOGVAR_COLUMNS),
+            box_iou=None if iou is None else iou[:, 0],
+        ))  # fmt: skip
+    return out

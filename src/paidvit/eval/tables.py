@@ -1,0 +1,128 @@
+"""Per-domain result tables: physical errors and the official score, as JSON and Markdown.
+
+For each domain: the count, ``E_t`` (m) and ``E_R`` (°) means and medians, and the
+official score terms ``S_t`` (= e_t), ``S_R`` (= e_q, radians) and ``S_pose`` (= S_t + S_R)
+both with the official zeroing thresholds and without them. The headline columns use the
+domain's protocol (thresholds on for lightbox and sunlamp, off for synthetic
+validation); the other column is in the JSON and in the second Markdown table. Every
+number comes from :func:`paidvit.metrics.speed_score` through
+:meth:`DomainPredictions.scores`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+from ..metrics import PoseScores
+from .predictions import DomainPredictions, official_thresholds
+
+SCORE_TERMS: dict[str, str] = {"S_t": "e_t", "S_R": "e_q", "S_pose": "score"}
+"""Table name → :class:`~paidvit.metrics.PoseScores` field."""
+
+
+def _stats(summary: Mapping[str, float], field: str) -> dict[str, float]:
+    return {"mean": summary[f"{field}_mean"], "median": summary[f"{field}_median"]}
+
+
+def _score_terms(scores: PoseScores) -> dict[str, dict[str, float]]:
+    summary = scores.summary()
+    return {name: _stats(summary, field) for name, field in SCORE_TERMS.items()}
+
+
+def domain_table(pred: DomainPredictions) -> dict[str, Any]:
+    """One domain's row: count, E_t, E_R, and the score terms with thresholds on and off."""
+    raw = pred.scores(apply_thresholds=False)
+    summary = raw.summary()
+    row: dict[str, Any] = {
+        "domain": pred.domain,
+        "count": int(summary["count"]),
+        "official_thresholds": official_thresholds(pred.domain),
+        "E_t_m": _stats(summary, "E_t_m"),
+        "E_R_deg": _stats(summary, "E_R_deg"),
+        "thresholds_on": _score_terms(pred.scores(apply_thresholds=True)),
+        "thresholds_off": _score_terms(raw),
+    }
+    if pred.box_iou is not None and len(pred):
+        iou = pred.box_iou
+        row["box_iou"] = {"mean": float(np.mean(iou)), "median": float(np.median(iou))}
+    return row
+
+
+def results_table(
+    predictions: Iterable[DomainPredictions], meta: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """``{"domains": {name: domain_table}, "meta": {...}}`` for every domain given."""
+    return {
+        "domains": {p.domain: domain_table(p) for p in predictions},
+        "meta": dict(meta or {}),
+    }
+
+
+def protocol_terms(row: Mapping[str, Any]) -> Mapping[str, Mapping[str, float]]:
+    """The score terms of a domain row under its protocol (on for HIL, off for synthetic)."""
+    return row["thresholds_on" if row["official_thresholds"] else "thresholds_off"]
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    return lines + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def to_markdown(table: Mapping[str, Any]) -> str:
+    """Markdown: the per-domain results, then the score terms with and without thresholds."""
+    header = ["domain", "N", "E_t mean (m)", "E_t median (m)", "E_R mean (°)",
+              "E_R median (°)", "S_t", "S_R", "S_pose", "thresholds"]  # fmt: skip
+    rows, both = [], []
+    for name, row in table["domains"].items():
+        terms = protocol_terms(row)
+        rows.append([
+            name, str(row["count"]),
+            f"{row['E_t_m']['mean']:.4f}", f"{row['E_t_m']['median']:.4f}",
+            f"{row['E_R_deg']['mean']:.3f}", f"{row['E_R_deg']['median']:.3f}",
+            *(f"{terms[t]['mean']:.4f}" for t in SCORE_TERMS),
+            "on" if row["official_thresholds"] else "off",
+        ])  # fmt: skip
+        sides = ("thresholds_on", "thresholds_off")
+        both.append([name, *(f"{row[side][t]['mean']:.4f}" for side in sides for t in SCORE_TERMS)])
+    lines = _md_table(header, rows)
+    lines += [
+        "",
+        "S_t, S_R (rad) and S_pose are domain means. Official thresholds (e_t < 2.173e-3 and "
+        "e_q < 0.169° count as 0) are on for lightbox and sunlamp, off for synthetic validation.",
+        "",
+    ]
+    on_off = [f"{t} ({side})" for side in ("on", "off") for t in SCORE_TERMS]
+    lines += _md_table(["domain", *on_off], both)
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(
+    table: Mapping[str, Any], out_dir: str | Path, stem: str = "metrics"
+) -> list[Path]:
+    """Write ``<stem>.json`` and ``<stem>.md`` into ``out_dir``; returns both paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path, md_path = out_dir / f"{stem}.json", out_dir / f"{stem}.md"
+    json_path.write_text(json.dumps(table, indent=2, sort_keys=False) + "\n")
+    md_path.write_text(to_markdown(table))
+    return [json_path, md_path]
+
+
+def read_table(path: str | Path) -> dict[str, Any]:
+    """Read a ``metrics.json`` written by :func:`write_tables`."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: metrics file not found")
+    try:
+        table = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: malformed JSON: {exc}") from None
+    if not isinstance(table, dict) or not isinstance(table.get("domains"), dict):
+        raise UserError(f"{path}: not a paidvit metrics file (no 'domains' object)")
+    return table
