@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from . import __version__
 from .errors import UserError
 
-COMMAND_MODULES: tuple[str, ...] = ("paidvit.config_cli",)
+COMMAND_MODULES: tuple[str, ...] = ("paidvit.config_cli", "paidvit.synth.cli")
 """Modules providing commands, in the order ``paidvit --help`` lists them."""
 
 

@@ -64,3 +64,7 @@ ROTATION_ERROR_THRESHOLD_DEG: float = 0.169
 # --- Domains ---------------------------------------------------------------------------
 DOMAINS: tuple[str, ...] = ("synthetic/train", "synthetic/validation", "lightbox", "sunlamp")
 HIL_DOMAINS: tuple[str, ...] = ("lightbox", "sunlamp")
+
+# --- Image statistics of the synthetic generator (choice), paidvit.synth --------------
+SATURATED_GREY_LEVEL: int = 250
+"""A pixel at or above this grey level (of 255) counts as saturated (JPEG shifts 255 a bit)."""

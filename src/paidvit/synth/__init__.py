@@ -1,0 +1,47 @@
+"""Synthetic SPEED+-format data: a procedural Tango rendered in three illumination domains.
+
+The embedded default dataset and the domain-shift laboratory: :func:`generate_dataset`
+writes exactly the SPEED+ layout (``camera.json``, ``synthetic/{train,validation}.json``,
+``lightbox/test.json``, ``sunlamp/test.json``, grayscale JPEG images, PNG masks), so the
+one reader in :mod:`paidvit.data` serves real and synthetic data.
+
+Public API:
+
+* ``generate_dataset(out_dir, *, n_train, n_val, n_lightbox, n_sunlamp, size=(W, H),
+  seed=0, workers=1, progress=True, pose_sampler=None, overwrite=False) -> SynthSummary``
+  — byte-identical output for a seed whatever ``workers``.
+* ``TangoRenderer(size=None, camera=None, domain="synthetic")`` with
+  ``.render(R_cam_obj, t_cam_obj, rng) -> (image (H, W) uint8, mask (H, W) uint8)``:
+  the reusable in-process renderer (one EGL context per process, created on first use;
+  a renderer per domain is cheap), e.g. for fresh renders every epoch.
+* Pose samplers (``.sample(rng, camera) -> (R_cam_obj, t_cam_obj)``):
+  :class:`UniformPoseSampler` (full SO(3), 2–10 m, the default) and
+  :class:`CorridorPoseSampler` (an approach corridor: attitude cone around a nominal
+  apparent attitude, limited roll and range; parameters in its docstring).
+* ``CameraModel`` / ``speedplus_camera(size)``: the SPEED+ camera scaled to any size
+  (``camera.json``); :func:`distortion_remap` the exact lens-distortion resampling.
+* ``draw_contact_sheet(root, out_png, n_per_domain)``: samples per domain with mask
+  outline and projected keypoints, for any SPEED+-layout root.
+* ``DomainStats``: mean intensity, saturated fraction, shadowed-foreground fraction
+  (defined in :mod:`paidvit.synth.stats`).
+
+Command line: ``paidvit synth OUT ...`` and ``paidvit synth sheet ROOT`` (see
+:mod:`paidvit.synth.cli`).
+"""
+
+from .camera import CameraModel, DistortionRemap, distortion_remap, speedplus_camera
+from .dataset import SPLIT_DOMAINS, SynthSummary, generate_dataset, image_rngs
+from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
+from .poses import CorridorPoseSampler, PoseSampler, UniformPoseSampler, keypoints_inside
+from .renderer import TangoRenderer, gl_context
+from .sheet import draw_contact_sheet
+from .stats import DomainStats, ImageCounts, image_counts
+from .tango import TangoMesh, build_tango_mesh
+
+__all__ = [
+    "DOMAIN_NAMES", "SPLIT_DOMAINS", "CameraModel", "CorridorPoseSampler", "DistortionRemap",
+    "DomainStats", "ImageCounts", "Lighting", "PoseSampler", "SensorEffects", "SynthSummary",
+    "TangoMesh", "TangoRenderer", "UniformPoseSampler", "build_tango_mesh", "distortion_remap",
+    "draw_contact_sheet", "generate_dataset", "gl_context", "image_counts", "image_rngs",
+    "keypoints_inside", "sample_domain", "speedplus_camera",
+]  # fmt: skip

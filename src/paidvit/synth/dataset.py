@@ -1,0 +1,294 @@
+"""Writing a synthetic dataset in the exact SPEED+ layout (SPEC §3).
+
+::
+
+    OUT/camera.json
+    OUT/synthetic/images/img000001.jpg ...   train.json  validation.json  masks/*.png
+    OUT/lightbox/images/img000001.jpg ...    test.json   masks/*.png
+    OUT/sunlamp/images/img000001.jpg ...     test.json   masks/*.png
+
+Training images are ``img000001 … img<n_train>``, validation images continue the
+numbering in the same ``synthetic/images`` folder; lightbox and sunlamp each start at
+``img000001`` (file names repeat across domains, as in SPEED+). Label entries have the
+real field names ``filename``, ``q_vbs2tango_true`` (wxyz) and ``r_Vo2To_vbs_true`` (m),
+written by :func:`paidvit.geometry.pose_to_speedplus_label`.
+
+Determinism: the pose and the appearance of image ``i`` of a split come from
+``SeedSequence([seed, split id, i])`` only, so the bytes written are the same for any
+number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .. import geometry
+from ..data.speedplus import SPLITS
+from ..errors import UserError
+from .camera import CameraModel, speedplus_camera
+from .poses import PoseSampler, UniformPoseSampler
+from .stats import DomainStats, ImageCounts, image_counts
+
+log = logging.getLogger(__name__)
+
+SPLIT_DOMAINS: dict[str, str] = {
+    "synthetic/train": "synthetic",
+    "synthetic/validation": "synthetic",
+    "lightbox": "lightbox",
+    "sunlamp": "sunlamp",
+}
+"""Split → illumination domain, in generation order (also the split ids 0–3 of the RNG)."""
+JPEG_QUALITY = 95
+MIN_SIZE_PX, MAX_SIZE_PX = 32, 8192
+
+
+@dataclass(frozen=True)
+class _Task:
+    split: str
+    index: int
+    filename: str
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What every worker needs (sent once per worker)."""
+
+    root: Path
+    camera: CameraModel
+    seed: int
+    sampler: Any
+
+
+@dataclass
+class SynthSummary:
+    """What :func:`generate_dataset` did.
+
+    Attributes:
+        root: the dataset folder.
+        size: ``(width, height)`` of the images.
+        counts: images per split.
+        seconds: wall time of the generation (rendering and writing).
+        workers: worker processes used.
+        domain_stats: per domain (``synthetic``, ``lightbox``, ``sunlamp``) statistics,
+            see :mod:`paidvit.synth.stats`.
+    """
+
+    root: Path
+    size: tuple[int, int]
+    counts: dict[str, int]
+    seconds: float
+    workers: int
+    domain_stats: dict[str, DomainStats] = field(default_factory=dict)
+
+    @property
+    def images(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def images_per_second(self) -> float:
+        return self.images / max(self.seconds, 1e-9)
+
+    def format(self) -> str:
+        """A human-readable multi-line report."""
+        w, h = self.size
+        split_text = ", ".join(f"{k} {v}" for k, v in self.counts.items())
+        lines = [
+            f"wrote {self.images} images ({split_text}) of {w}x{h} to {self.root}",
+            f"in {self.seconds:.1f} s with {self.workers} worker(s): "
+            f"{self.images_per_second:.1f} images/s",
+            f"{'domain':<10} {'images':>6} {'mean int.':>9} {'saturated':>9} {'shadowed fg':>11}",
+        ]
+        for name, s in self.domain_stats.items():
+            lines.append(
+                f"{name:<10} {s.images:>6} {s.mean_intensity:>9.3f} "
+                f"{s.saturated_fraction:>9.4f} {s.shadowed_fraction:>11.3f}"
+            )
+        return "\n".join(lines)
+
+
+def _check_arguments(counts: dict[str, int], size: tuple[int, int], seed: int, workers: int):
+    for split, n in counts.items():
+        if not isinstance(n, int | np.integer) or n < 0:
+            raise UserError(f"the number of {split} images must be a non-negative integer, got {n}")
+    if sum(counts.values()) == 0:
+        raise UserError("nothing to generate: every image count is 0")
+    w, h = size
+    if not all(isinstance(x, int | np.integer) and MIN_SIZE_PX <= x <= MAX_SIZE_PX for x in size):
+        raise UserError(f"image size must be WxH with {MIN_SIZE_PX}..{MAX_SIZE_PX} px, got {w}x{h}")
+    if not isinstance(seed, int | np.integer) or seed < 0:
+        raise UserError(f"seed must be a non-negative integer, got {seed}")
+    if not isinstance(workers, int | np.integer) or workers < 1:
+        raise UserError(f"workers must be a positive integer, got {workers}")
+
+
+def _prepare_out_dir(out: Path, overwrite: bool) -> None:
+    """Create OUT, or clear the dataset in it with ``overwrite``; UserError otherwise."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / "camera.json").is_file():
+            raise UserError(f"{out}: folder is not empty and holds no dataset; choose another")
+        if not overwrite:
+            raise UserError(f"{out}: already holds a dataset; pass --overwrite to replace it")
+        for folder in {f for f, _ in SPLITS.values()}:
+            shutil.rmtree(out / folder, ignore_errors=True)
+        for name in ("camera.json", "contact_sheet.png"):
+            (out / name).unlink(missing_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for folder in {f for f, _ in SPLITS.values()}:
+            (out / folder / "images").mkdir(parents=True, exist_ok=True)
+            (out / folder / "masks").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot create the dataset folders: {exc.strerror}") from None
+    if not os.access(out, os.W_OK):
+        raise UserError(f"{out}: folder is not writable")
+
+
+def _tasks(counts: dict[str, int]) -> list[_Task]:
+    tasks = []
+    for split, n in counts.items():
+        first = counts["synthetic/train"] + 1 if split == "synthetic/validation" else 1
+        tasks += [_Task(split, i, f"img{first + i:06d}.jpg") for i in range(n)]
+    return tasks
+
+
+def image_rngs(
+    seed: int, split: str, index: int
+) -> tuple[np.random.Generator, np.random.Generator]:
+    """The (pose, appearance) generators of image ``index`` of ``split``."""
+    split_id = list(SPLIT_DOMAINS).index(split)
+    pose_seq, look_seq = np.random.SeedSequence([seed, split_id, index]).spawn(2)
+    return np.random.default_rng(pose_seq), np.random.default_rng(look_seq)
+
+
+def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> tuple[dict, ImageCounts]:
+    """Render, encode and write one image and its mask; return its label and counts."""
+    import cv2
+
+    from .renderer import TangoRenderer
+
+    domain = SPLIT_DOMAINS[task.split]
+    if domain not in renderers:
+        renderers[domain] = TangoRenderer(camera=job.camera, domain=domain)
+    pose_rng, look_rng = image_rngs(job.seed, task.split, task.index)
+    R, t = job.sampler.sample(pose_rng, job.camera)
+    image, mask, unlit, *_ = renderers[domain].render_detailed(R, t, look_rng)
+    folder = job.root / SPLITS[task.split][0]
+    ok_img, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    ok_mask, png = cv2.imencode(".png", mask, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not (ok_img and ok_mask):
+        raise RuntimeError(f"OpenCV could not encode {task.filename}")
+    (folder / "images" / task.filename).write_bytes(jpg.tobytes())
+    (folder / "masks" / (Path(task.filename).stem + ".png")).write_bytes(png.tobytes())
+    q, r = geometry.pose_to_speedplus_label(torch.from_numpy(R), torch.from_numpy(t))
+    label = {
+        "filename": task.filename,
+        "q_vbs2tango_true": q.tolist(),
+        "r_Vo2To_vbs_true": r.tolist(),
+    }
+    return label, image_counts(image, mask, unlit)
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(job: _Job) -> None:
+    from .renderer import configure_worker_threads
+
+    configure_worker_threads()
+    _WORKER["job"] = job
+    _WORKER["renderers"] = {}
+
+
+def _worker_task(task: _Task) -> tuple[dict, ImageCounts]:
+    return _render_task(_WORKER["job"], _WORKER["renderers"], task)
+
+
+def _run(job: _Job, tasks: list[_Task], workers: int, progress: bool):
+    """Yield ``(task, label, counts)`` in task order, in-process or from a spawn pool."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(tasks), unit="img", desc="synth", disable=not progress)
+    try:
+        if workers == 1:
+            renderers: dict[str, Any] = {}
+            for task in tasks:
+                yield task, *_render_task(job, renderers, task)
+                bar.update()
+            return
+        chunk = max(1, min(8, len(tasks) // (8 * workers)))
+        with mp.get_context("spawn").Pool(workers, _init_worker, (job,)) as pool:
+            for task, result in zip(tasks, pool.imap(_worker_task, tasks, chunk), strict=True):
+                yield task, *result
+                bar.update()
+    finally:
+        bar.close()
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=1) + "\n")
+
+
+def generate_dataset(
+    out_dir: str | Path,
+    *,
+    n_train: int,
+    n_val: int,
+    n_lightbox: int,
+    n_sunlamp: int,
+    size: tuple[int, int] = (640, 400),
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+    pose_sampler: PoseSampler | None = None,
+    overwrite: bool = False,
+) -> SynthSummary:
+    """Render a SPEED+-layout dataset into ``out_dir`` (see the module docstring).
+
+    Args:
+        out_dir: a new or empty folder (or one holding a dataset, with ``overwrite``).
+        n_train, n_val, n_lightbox, n_sunlamp: images per split (≥ 0).
+        size: ``(width, height)``; the SPEED+ camera is scaled to it (``camera.json``).
+        seed: the dataset seed; the output bytes depend only on it and the arguments.
+        workers: processes (each with its own GL context); 1 renders in this process.
+        progress: show a tqdm progress bar.
+        pose_sampler: a :class:`~paidvit.synth.poses.PoseSampler` (default
+            :class:`~paidvit.synth.poses.UniformPoseSampler`).
+        overwrite: replace a dataset already in ``out_dir``.
+
+    Returns:
+        the :class:`SynthSummary` (counts, time, per-domain statistics).
+    """
+    counts = dict(zip(SPLIT_DOMAINS, (n_train, n_val, n_lightbox, n_sunlamp), strict=True))
+    size = tuple(size)  # type: ignore[assignment]
+    _check_arguments(counts, size, seed, workers)
+    root = Path(out_dir)
+    _prepare_out_dir(root, overwrite)
+    camera = speedplus_camera(size)
+    _write_json(root / "camera.json", camera.to_json())
+    job = _Job(root, camera, int(seed), pose_sampler or UniformPoseSampler())
+    tasks = _tasks(counts)
+    labels: dict[str, list[dict]] = {split: [] for split in counts}
+    per_domain: dict[str, list[ImageCounts]] = {}
+    start = time.perf_counter()
+    for task, label, image_stats in _run(job, tasks, min(workers, len(tasks)), progress):
+        labels[task.split].append(label)
+        per_domain.setdefault(SPLIT_DOMAINS[task.split], []).append(image_stats)
+    for split, entries in labels.items():
+        folder, label_file = SPLITS[split]
+        _write_json(root / folder / label_file, entries)
+    seconds = time.perf_counter() - start
+    stats = {d: DomainStats.from_counts(c) for d, c in per_domain.items()}
+    return SynthSummary(root, size, counts, seconds, min(workers, len(tasks)), stats)  # type: ignore[arg-type]

@@ -1,0 +1,82 @@
+"""Sensor and optics effects on the distorted radiance: bloom, glare, contrast, blur, noise.
+
+Applied after the distortion remap, in output pixels, in this order: bloom and glare
+from the over-exposed radiance (the halo and streaks spread light from saturated
+highlights into their neighbourhood), contrast (``gain · x + black_level``), Gaussian
+optical blur, then additive Gaussian read noise. Everything runs on uint8/float32
+OpenCV images; random numbers come from the image's own generator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .domains import SensorEffects
+from .shaders import BLOOM_RANGE
+
+BLOOM_DOWNSCALE = 8
+"""Bloom and glare are computed at 1/8 resolution (they are smooth)."""
+BLOOM_SIGMA_FRAC = 0.012
+"""Bloom halo σ as a fraction of the image width."""
+GLARE_LENGTH_FRAC = 0.08
+"""Glare streak decay length as a fraction of the image width."""
+
+
+def _glare_kernel(length_px: float, angle_deg: float) -> np.ndarray:
+    """A normalised two-streak (cross) kernel with exponential fall-off."""
+    half = max(2, int(np.ceil(3 * length_px)))
+    yy, xx = np.mgrid[-half : half + 1, -half : half + 1].astype(np.float32)
+    kernel = np.zeros_like(xx)
+    for a in np.deg2rad((angle_deg, angle_deg + 90.0)):
+        along = xx * np.cos(a) + yy * np.sin(a)
+        across = -xx * np.sin(a) + yy * np.cos(a)
+        kernel += np.exp(-np.abs(along) / length_px) * np.exp(-(across**2) / 0.5)
+    return kernel / kernel.sum()
+
+
+def _halo(overexposed: np.ndarray, effects: SensorEffects) -> np.ndarray:
+    """``(H, W)`` float32 light spread from over-exposed pixels, in grey levels."""
+    import cv2
+
+    h, w = overexposed.shape
+    small_size = (max(1, w // BLOOM_DOWNSCALE), max(1, h // BLOOM_DOWNSCALE))
+    small = cv2.resize(overexposed, small_size, interpolation=cv2.INTER_AREA).astype(np.float32)
+    small *= BLOOM_RANGE  # excess radiance over full scale, grey levels
+    sigma = BLOOM_SIGMA_FRAC * small_size[0]
+    spread = effects.bloom * cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
+    if effects.glare > 0:
+        kernel = _glare_kernel(GLARE_LENGTH_FRAC * small_size[0], effects.glare_angle_deg)
+        spread += effects.glare * cv2.filter2D(small, -1, kernel) * 4.0
+    return cv2.resize(spread, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def apply_sensor(
+    radiance: np.ndarray,
+    overexposed: np.ndarray,
+    effects: SensorEffects,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """The grayscale image ``(H, W)`` uint8 the camera records.
+
+    Args:
+        radiance: ``(H, W)`` uint8 exposed radiance clipped to full scale.
+        overexposed: ``(H, W)`` uint8 radiance above full scale, ``/ BLOOM_RANGE``.
+        effects: this image's sensor parameters.
+        rng: the image's generator (noise).
+    """
+    import cv2
+
+    image = radiance
+    if effects.bloom > 0 or effects.glare > 0:
+        halo = _halo(overexposed, effects)
+        image = cv2.add(image.astype(np.float32), halo)
+        image = np.clip(image, 0, 255).astype(np.uint8)
+    if effects.gain != 1.0 or effects.black_level != 0.0:
+        image = cv2.convertScaleAbs(image, alpha=effects.gain, beta=effects.black_level)
+    if effects.blur_sigma_px > 0:
+        image = cv2.GaussianBlur(image, (0, 0), effects.blur_sigma_px)
+    if effects.noise_sigma > 0:
+        noise = rng.standard_normal(image.shape, dtype=np.float32)
+        noisy = cv2.scaleAdd(noise, effects.noise_sigma, image.astype(np.float32))
+        image = np.clip(noisy + 0.5, 0, 255).astype(np.uint8)
+    return image

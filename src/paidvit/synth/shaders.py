@@ -1,0 +1,215 @@
+"""GLSL 3.30 sources of the renderer: shadow pass, Earth background, spacecraft.
+
+Conventions: positions and directions in the camera frame (OpenCV) unless named
+``*_obj`` (body frame). The colour target is RGBA8: R = exposed radiance clipped to
+[0, 1], G = over-exposure ``(radiance − 1) / BLOOM_RANGE`` (the bloom source), B = 1 on
+the spacecraft (the mask), A = 1 where no light reaches the spacecraft directly (the
+key light is occluded or behind the surface and so is every fill light: "shadowed").
+"""
+
+from __future__ import annotations
+
+BLOOM_RANGE = 7.0
+"""Radiance above full scale that the G channel can carry (1 + 7 = 8× full scale)."""
+
+N_MATERIALS = 5
+
+_ROD_POSITION = """
+vec3 rod_position(float min_radius_per_m) {
+    // Rods are widened to a minimum apparent radius (a fraction of a pixel per metre
+    // of depth), so they stay continuous in the image and the mask at any distance; a
+    // rod's apex (radius 0) opens to that radius too, a flat cap centred on the tip.
+    if (dot(in_radial, in_radial) == 0.0) return in_axis;
+    float r_min = min_radius_per_m * (u_R * in_axis + u_t).z;
+    return in_axis + in_radial * max(in_radius, r_min);
+}
+"""
+
+SHADOW_VERTEX = (
+    """
+#version 330
+uniform mat3 u_R;
+uniform vec3 u_t;
+uniform mat4 u_light;  // camera frame -> light clip space
+in vec3 in_axis;
+in vec3 in_radial;
+in float in_radius;
+"""
+    + _ROD_POSITION
+    + """
+void main() {
+    gl_Position = u_light * vec4(u_R * rod_position(0.0) + u_t, 1.0);
+}
+"""
+)
+
+SHADOW_FRAGMENT = """
+#version 330
+void main() {}
+"""
+
+FULLSCREEN_VERTEX = """
+#version 330
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    gl_Position = vec4(p * 2.0 - 1.0, 1.0, 1.0);
+}
+"""
+
+EARTH_FRAGMENT = f"""
+#version 330
+uniform vec4 u_K;            // fx, fy, cx, cy of the pinhole render camera
+uniform vec3 u_centre;       // Earth centre, Earth radii, camera frame
+uniform mat3 u_earth_rot;    // camera frame -> Earth texture frame
+uniform vec3 u_sun_dir;
+uniform float u_sun;
+uniform sampler2D u_albedo;  // equirectangular albedo, R8
+out vec4 f_color;
+void main() {{
+    vec2 uv = gl_FragCoord.xy - 0.5;
+    vec3 d = normalize(vec3((uv.x - u_K.z) / u_K.x, (uv.y - u_K.w) / u_K.y, 1.0));
+    float b = dot(d, u_centre);
+    float c = dot(u_centre, u_centre) - 1.0;
+    float disc = b * b - c;
+    float radiance = 0.0;
+    if (disc > 0.0 && b > 0.0) {{
+        vec3 n = normalize(d * (b - sqrt(disc)) - u_centre);
+        vec3 m = u_earth_rot * n;
+        vec2 tex = vec2(atan(m.y, m.x) / 6.2831853 + 0.5, acos(clamp(m.z, -1.0, 1.0)) / 3.1415927);
+        float lit = max(dot(n, u_sun_dir), 0.0);
+        float rim = pow(1.0 - max(dot(n, -d), 0.0), 4.0);
+        radiance = u_sun * (texture(u_albedo, tex).r * lit + 0.25 * rim * sqrt(lit));
+    }} else if (b > 0.0) {{
+        // thin atmospheric glow just outside the limb
+        float h = sqrt(max(dot(u_centre, u_centre) - b * b, 0.0)) - 1.0;
+        float day = max(dot(normalize(u_centre), u_sun_dir) + 0.3, 0.0);
+        radiance = u_sun * 0.3 * exp(-h * 120.0) * day;
+    }}
+    float e = radiance;
+    f_color = vec4(clamp(e, 0.0, 1.0), clamp((e - 1.0) / {BLOOM_RANGE}, 0.0, 1.0), 0.0, 0.0);
+}}
+"""
+
+SPACECRAFT_VERTEX = (
+    """
+#version 330
+uniform mat3 u_R;
+uniform vec3 u_t;
+uniform mat4 u_proj;             // camera frame -> clip space of the pinhole render
+uniform float u_min_radius_per_m;
+in vec3 in_axis;
+in vec3 in_radial;
+in float in_radius;
+in vec3 in_normal;
+in float in_material;
+out vec3 v_pos;                  // camera frame
+out vec3 v_pos_obj;
+out vec3 v_normal_obj;
+flat out int v_material;
+"""
+    + _ROD_POSITION
+    + """
+void main() {
+    vec3 p_obj = rod_position(u_min_radius_per_m);
+    v_pos = u_R * p_obj + u_t;
+    v_pos_obj = p_obj;
+    v_normal_obj = in_normal;
+    v_material = int(in_material + 0.5);
+    gl_Position = u_proj * vec4(v_pos, 1.0);
+}
+"""
+)
+
+SPACECRAFT_FRAGMENT = f"""
+#version 330
+#define N_FILL 4
+uniform mat3 u_R;
+uniform mat4 u_light;
+uniform bool u_shadows;
+uniform vec3 u_key_dir;
+uniform float u_key;
+uniform vec3 u_fill_dir[N_FILL];
+uniform float u_fill[N_FILL];
+uniform float u_ambient;
+uniform float u_spec_gain;
+uniform float u_shininess_scale;
+uniform float u_albedo[{N_MATERIALS}];
+uniform float u_spec[{N_MATERIALS}];
+uniform float u_shininess[{N_MATERIALS}];
+uniform float u_wrinkle[{N_MATERIALS}];
+uniform sampler2D u_wrinkle_tex;     // RG8: height-field slopes, tileable
+uniform sampler2DShadow u_shadow_map;
+in vec3 v_pos;
+in vec3 v_pos_obj;
+in vec3 v_normal_obj;
+flat in int v_material;
+out vec4 f_color;
+
+vec2 face_uv(vec3 p, vec3 n) {{
+    vec3 a = abs(n);
+    if (a.x > a.y && a.x > a.z) return p.yz;
+    if (a.y > a.z) return p.xz;
+    return p.xy;
+}}
+
+vec3 perturbed_normal(vec3 n, float amount) {{
+    if (amount <= 0.0) return n;
+    vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 2.7).rg * 2.0 - 1.0;
+    vec3 t = normalize(cross(n, abs(n.z) < 0.9 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 b = cross(n, t);
+    return normalize(n + amount * (slope.x * t + slope.y * b));
+}}
+
+float solar_grid(vec3 p) {{
+    // 1 on the bright interconnect lines between 40 mm x 62 mm cells, else 0
+    vec2 cell = fract(p.xy / vec2(0.040, 0.062));
+    vec2 line = step(cell, vec2(0.06, 0.04)) + step(vec2(0.97, 0.98), cell);
+    return clamp(line.x + line.y, 0.0, 1.0);
+}}
+
+float key_visibility(vec3 n) {{
+    if (!u_shadows) return 1.0;
+    vec4 s = u_light * vec4(v_pos + n * 0.004, 1.0);
+    vec3 c = s.xyz / s.w * 0.5 + 0.5;
+    if (any(lessThan(c, vec3(0.0))) || any(greaterThan(c, vec3(1.0)))) return 1.0;
+    return texture(u_shadow_map, c);
+}}
+
+float blinn_phong(vec3 n, vec3 v, vec3 l, float spec, float shin) {{
+    float nl = dot(n, l);
+    if (nl <= 0.0) return 0.0;
+    vec3 h = normalize(l + v);
+    return spec * pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) / 25.0;
+}}
+
+void main() {{
+    int m = v_material;
+    float albedo = u_albedo[m];
+    float spec = u_spec[m] * u_spec_gain;
+    float shin = max(u_shininess[m] * u_shininess_scale, 1.0);
+    vec3 n_obj = normalize(v_normal_obj);
+    if (m == 1 && n_obj.z > 0.5) {{
+        float grid = solar_grid(v_pos_obj);
+        albedo = mix(albedo, 0.55, grid);
+        spec = mix(spec, 0.2, grid);
+    }}
+    n_obj = perturbed_normal(n_obj, u_wrinkle[m]);
+    vec3 n = normalize(u_R * n_obj);
+    vec3 v = normalize(-v_pos);
+    if (dot(n, v) < 0.0) n = -n;
+    vec3 n_geo = normalize(u_R * normalize(v_normal_obj));
+    if (dot(n_geo, v) < 0.0) n_geo = -n_geo;
+    float vis = key_visibility(n_geo);
+    float direct = u_key * vis * max(dot(n, u_key_dir), 0.0);
+    float radiance = u_ambient * albedo + albedo * direct
+                     + u_key * vis * blinn_phong(n, v, u_key_dir, spec, shin);
+    for (int i = 0; i < N_FILL; ++i) {{
+        float irradiance = u_fill[i] * max(dot(n, u_fill_dir[i]), 0.0);
+        direct += irradiance;
+        radiance += albedo * irradiance + u_fill[i] * blinn_phong(n, v, u_fill_dir[i], spec, shin);
+    }}
+    float unlit = direct < 1e-4 ? 1.0 : 0.0;  // no light reaches this point directly
+    float e = radiance;
+    f_color = vec4(clamp(e, 0.0, 1.0), clamp((e - 1.0) / {BLOOM_RANGE}, 0.0, 1.0), 1.0, unlit);
+}}
+"""

@@ -1,0 +1,34 @@
+"""Fixtures shared by the whole suite."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+SPEEDPLUS_MINI_SIZE = (320, 200)
+SPEEDPLUS_MINI_COUNTS = {"n_train": 12, "n_val": 6, "n_lightbox": 6, "n_sunlamp": 6}
+SPEEDPLUS_MINI_SEED = 0
+
+
+@pytest.fixture(scope="session")
+def speedplus_mini(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Root of a tiny synthetic SPEED+ dataset, generated once per test session.
+
+    The exact SPEED+ layout (``camera.json``, ``synthetic/{train,validation}.json``,
+    ``lightbox/test.json``, ``sunlamp/test.json``, grayscale JPEGs, PNG masks in every
+    domain) at 320×200 with the SPEED+ camera scaled to it: train 12, validation 6,
+    lightbox 6, sunlamp 6 images, seed 0. Shared by every test: treat it as read-only.
+    """
+    from paidvit.synth import generate_dataset
+
+    root = tmp_path_factory.mktemp("speedplus-mini")
+    generate_dataset(
+        root,
+        size=SPEEDPLUS_MINI_SIZE,
+        seed=SPEEDPLUS_MINI_SEED,
+        workers=1,
+        progress=False,
+        **SPEEDPLUS_MINI_COUNTS,
+    )
+    return root
