@@ -16,6 +16,7 @@ from .camera import (
 from .crops import (
     apply_affine,
     box_from_points,
+    box_iou,
     compose_affine,
     crop_from_box,
     crop_to_input_affine,
@@ -54,6 +55,7 @@ __all__ = [
     "apply_affine",
     "axis_angle_to_rotmat",
     "box_from_points",
+    "box_iou",
     "camera_to_apparent",
     "compose_affine",
     "crop_from_box",

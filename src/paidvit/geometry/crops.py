@@ -31,6 +31,21 @@ def box_from_points(uv: Tensor, image_size: tuple[int, int] | None = None) -> Te
     return box
 
 
+def box_iou(box_a: Tensor, box_b: Tensor) -> Tensor:
+    """Intersection over union ``(...)`` of boxes ``(..., 4)`` = ``(x1, y1, x2, y2)``.
+
+    Continuous pixel extents (no +1): a box ``(x1, y1, x2, y2)`` covers
+    ``[x1, x2] × [y1, y2]``. Degenerate or disjoint boxes give 0; the inputs broadcast.
+    """
+    lo = torch.maximum(box_a[..., :2], box_b[..., :2])
+    hi = torch.minimum(box_a[..., 2:], box_b[..., 2:])
+    inter = (hi - lo).clamp_min(0).prod(dim=-1)
+    area_a = (box_a[..., 2:] - box_a[..., :2]).clamp_min(0).prod(dim=-1)
+    area_b = (box_b[..., 2:] - box_b[..., :2]).clamp_min(0).prod(dim=-1)
+    union = area_a + area_b - inter
+    return torch.where(union > 0, inter / union.clamp_min(torch.finfo(union.dtype).tiny), 0.0)
+
+
 def crop_from_box(box: Tensor, pad: float | Tensor = 1.2) -> Tensor:
     """Square crop ``(..., 3)`` centred on the box ``(..., 4)``, side ``pad · max(w, h)``."""
     x1, y1, x2, y2 = box.unbind(-1)
