@@ -16,7 +16,11 @@ from collections.abc import Sequence
 from . import __version__
 from .errors import UserError
 
-COMMAND_MODULES: tuple[str, ...] = ("paidvit.config_cli", "paidvit.synth.cli")
+COMMAND_MODULES: tuple[str, ...] = (
+    "paidvit.config_cli",
+    "paidvit.synth.cli",
+    "paidvit.eval.cli",
+)
 """Modules providing commands, in the order ``paidvit --help`` lists them."""
 
 

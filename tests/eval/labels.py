@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from paidvit.constants import SPEEDPLUS_CAMERA_MATRIX, SPEEDPLUS_DIST_COEFFS
 from paidvit.eval.predictions import DomainPredictions
+from tests.models.synthetic import TINY_OVERRIDES as MODEL_TINY_OVERRIDES
 
 LABEL_COUNTS = {"lightbox": 5, "sunlamp": 4}
 
@@ -25,13 +26,23 @@ def random_labels(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def write_label_root(root: Path, counts: dict[str, int] = LABEL_COUNTS) -> Path:
     """camera.json plus ``<domain>/test.json`` for the given domains (same file names in each)."""
     root.mkdir(parents=True, exist_ok=True)
-    camera = {"Nu": 1920, "Nv": 1200, "cameraMatrix": [list(r) for r in SPEEDPLUS_CAMERA_MATRIX],
-              "distCoeffs": list(SPEEDPLUS_DIST_COEFFS)}  # fmt: skip
+    camera = {
+        "Nu": 1920,
+        "Nv": 1200,
+        "cameraMatrix": [list(r) for r in SPEEDPLUS_CAMERA_MATRIX],
+        "distCoeffs": list(SPEEDPLUS_DIST_COEFFS),
+    }
     (root / "camera.json").write_text(json.dumps(camera))
     for seed, (domain, n) in enumerate(counts.items()):
         q, t = random_labels(n, seed)
-        entries = [{"filename": f"img{i + 1:06d}.jpg", "q_vbs2tango_true": q[i].tolist(),
-                    "r_Vo2To_vbs_true": t[i].tolist()} for i in range(n)]  # fmt: skip
+        entries = [
+            {
+                "filename": f"img{i + 1:06d}.jpg",
+                "q_vbs2tango_true": q[i].tolist(),
+                "r_Vo2To_vbs_true": t[i].tolist(),
+            }
+            for i in range(n)
+        ]
         (root / domain).mkdir(exist_ok=True)
         (root / domain / "test.json").write_text(json.dumps(entries))
     return root
@@ -46,6 +57,48 @@ def perturbed(domain: str, q_gt: np.ndarray, t_gt: np.ndarray, seed: int) -> Dom
     t_pred = t_gt + rng.normal(0, 0.05, (n, 3))
     q_pred[0], t_pred[0] = q_gt[0], t_gt[0]
     return DomainPredictions(
-        domain=domain, filenames=[f"img{i + 1:06d}.jpg" for i in range(n)],
-        entries=np.arange(n), q_pred=q_pred, t_pred=t_pred, q_gt=q_gt, t_gt=t_gt,
-    )  # fmt: skip
+        domain=domain,
+        filenames=[f"img{i + 1:06d}.jpg" for i in range(n)],
+        entries=np.arange(n),
+        q_pred=q_pred,
+        t_pred=t_pred,
+        q_gt=q_gt,
+        t_gt=t_gt,
+    )
+
+
+TINY_OVERRIDES = (*MODEL_TINY_OVERRIDES, "data.num_workers=0", "eval.batch_size=8")
+"""Any stage config on a CPU-tiny model: ViT-Ti/16 at 32×32 (a 2×2 patch grid), small heads."""
+
+
+def write_random_checkpoint(path: Path, config: str, seed: int, with_ema: bool = True) -> Path:
+    """A random-init checkpoint of ``config`` + :data:`TINY_OVERRIDES` (the trainer's writer).
+
+    With ``with_ema`` the EMA weights are a second, differently seeded model, so the
+    two weight sets give different predictions.
+    """
+    import torch
+
+    from paidvit.config import config_to_dict, load_config
+    from paidvit.data import ILLUM_TARGET_NAMES
+    from paidvit.models import build_model
+    from paidvit.train.checkpoint import TrainProgress, atomic_save, make_checkpoint
+
+    cfg = load_config(config, TINY_OVERRIDES)
+    torch.manual_seed(seed)
+    model = build_model(cfg.model, len(ILLUM_TARGET_NAMES))
+    ema = build_model(cfg.model, len(ILLUM_TARGET_NAMES)) if with_ema else None
+    ckpt = make_checkpoint(
+        cfg_dict=config_to_dict(cfg),
+        num_illum_targets=len(ILLUM_TARGET_NAMES),
+        model=model,
+        ema=ema,
+        optimizer=None,
+        scheduler=None,
+        scaler=None,
+        progress=TrainProgress(step=3),
+        rng=None,
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_save(ckpt, path)
+    return path

@@ -28,8 +28,9 @@ def _score_text(tmp_path: Path, root: Path, text: str | bytes) -> list[DomainPre
 
 
 def test_written_file_is_exactly_the_kelvins_format(tmp_path, label_root, label_predictions):
-    validation = label_predictions[0].__class__(**{**label_predictions[0].__dict__,
-                                                   "domain": "synthetic/validation"})  # fmt: skip
+    validation = label_predictions[0].__class__(
+        **{**label_predictions[0].__dict__, "domain": "synthetic/validation"}
+    )
     lines = _lines(tmp_path, [validation, *label_predictions])
     assert len(lines) == sum(len(p) for p in label_predictions)  # validation is not submitted
     for line in lines:
@@ -52,41 +53,78 @@ def test_round_trip_is_exact_and_matches_by_name(tmp_path, label_root, label_pre
 
 
 def test_writing_nothing_to_submit_is_an_error(tmp_path, label_predictions):
-    validation = label_predictions[0].__class__(**{**label_predictions[0].__dict__,
-                                                   "domain": "synthetic/validation"})  # fmt: skip
+    validation = label_predictions[0].__class__(
+        **{**label_predictions[0].__dict__, "domain": "synthetic/validation"}
+    )
     with pytest.raises(UserError, match="nothing to submit"):
         write_submission(tmp_path / "s.csv", [validation])
 
 
 # (name, edit of the good lines, expected message pattern); line numbers are 1-based.
 CASES = [
-    ("too few fields", lambda ls: ls[:2] + ["lightbox,img000003.jpg,1,0,0,0,0.1,0.2"] + ls[3:],
-     r"line 3: malformed line: expected 9 comma-separated fields .* got 8"),
-    ("too many fields", lambda ls: ls[:1] + [ls[1] + ",7"] + ls[2:],
-     r"line 2: malformed line: expected 9 .* got 10"),
-    ("header", lambda ls: [",".join(FIELDS)] + ls,
-     r"line 1: unexpected header line \(a Kelvins submission has no header\)"),
+    (
+        "too few fields",
+        lambda ls: ls[:2] + ["lightbox,img000003.jpg,1,0,0,0,0.1,0.2"] + ls[3:],
+        r"line 3: malformed line: expected 9 comma-separated fields .* got 8",
+    ),
+    (
+        "too many fields",
+        lambda ls: ls[:1] + [ls[1] + ",7"] + ls[2:],
+        r"line 2: malformed line: expected 9 .* got 10",
+    ),
+    (
+        "header",
+        lambda ls: [",".join(FIELDS)] + ls,
+        r"line 1: unexpected header line \(a Kelvins submission has no header\)",
+    ),
     ("empty line", lambda ls: ls[:4] + [""] + ls[4:], r"line 5: empty line"),
-    ("text in a number", lambda ls: ls[:3] + [ls[3].rsplit(",", 1)[0] + ",far"] + ls[4:],
-     r"line 4: field r3 is not a number: 'far'"),
-    ("nan", lambda ls: [_set_field(ls[0], 3, "nan")] + ls[1:],
-     r"line 1: field q2 is not finite: 'nan'"),
-    ("inf", lambda ls: ls[:6] + [_set_field(ls[6], 7, "-inf")] + ls[7:],
-     r"line 7: field r2 is not finite: '-inf'"),
-    ("zero quaternion", lambda ls: ls[:1] + [_zero_q(ls[1])] + ls[2:],
-     r"line 2: the quaternion q1..q4 is zero"),
-    ("unknown category", lambda ls: ls[:2] + [ls[2].replace("lightbox", "synthetic", 1)] + ls[3:],
-     r"line 3: unknown category 'synthetic' \(expected lightbox or sunlamp\)"),
-    ("empty filename", lambda ls: ls[:1] + [_set_field(ls[1], 1, "")] + ls[2:],
-     r"line 2: empty filename"),
-    ("duplicate", lambda ls: ls + [ls[1]],
-     r"line 10: duplicate row for lightbox/img000002.jpg \(first at line 2\)"),
-    ("extra", lambda ls: ls + [_set_field(ls[0], 1, "img999999.jpg")],
-     r"line 10: lightbox/img999999.jpg has no label in .*lightbox/test.json"),
-    ("missing", lambda ls: ls[:2] + ls[3:],
-     r"missing rows: 1 lightbox image\(s\) have no line, first img000003.jpg "
-     r"\(.*lightbox/test.json entry 2\)"),
-]  # fmt: skip
+    (
+        "text in a number",
+        lambda ls: ls[:3] + [ls[3].rsplit(",", 1)[0] + ",far"] + ls[4:],
+        r"line 4: field r3 is not a number: 'far'",
+    ),
+    (
+        "nan",
+        lambda ls: [_set_field(ls[0], 3, "nan")] + ls[1:],
+        r"line 1: field q2 is not finite: 'nan'",
+    ),
+    (
+        "inf",
+        lambda ls: ls[:6] + [_set_field(ls[6], 7, "-inf")] + ls[7:],
+        r"line 7: field r2 is not finite: '-inf'",
+    ),
+    (
+        "zero quaternion",
+        lambda ls: ls[:1] + [_zero_q(ls[1])] + ls[2:],
+        r"line 2: the quaternion q1..q4 is zero",
+    ),
+    (
+        "unknown category",
+        lambda ls: ls[:2] + [ls[2].replace("lightbox", "synthetic", 1)] + ls[3:],
+        r"line 3: unknown category 'synthetic' \(expected lightbox or sunlamp\)",
+    ),
+    (
+        "empty filename",
+        lambda ls: ls[:1] + [_set_field(ls[1], 1, "")] + ls[2:],
+        r"line 2: empty filename",
+    ),
+    (
+        "duplicate",
+        lambda ls: ls + [ls[1]],
+        r"line 10: duplicate row for lightbox/img000002.jpg \(first at line 2\)",
+    ),
+    (
+        "extra",
+        lambda ls: ls + [_set_field(ls[0], 1, "img999999.jpg")],
+        r"line 10: lightbox/img999999.jpg has no label in .*lightbox/test.json",
+    ),
+    (
+        "missing",
+        lambda ls: ls[:2] + ls[3:],
+        r"missing rows: 1 lightbox image\(s\) have no line, first img000003.jpg "
+        r"\(.*lightbox/test.json entry 2\)",
+    ),
+]
 
 
 def _set_field(line: str, index: int, value: str) -> str:
@@ -102,8 +140,9 @@ def _zero_q(line: str) -> str:
 
 
 @pytest.mark.parametrize("name, edit, message", CASES, ids=[c[0] for c in CASES])
-def test_every_malformed_case_names_its_line(tmp_path, label_root, label_predictions, name, edit,
-                                             message):  # fmt: skip
+def test_every_malformed_case_names_its_line(
+    tmp_path, label_root, label_predictions, name, edit, message
+):
     lines = edit(_lines(tmp_path, label_predictions))
     with pytest.raises(UserError, match=message) as info:
         _score_text(tmp_path, label_root, "\n".join(lines) + "\n")
@@ -126,8 +165,11 @@ def test_all_problems_are_counted_with_their_lines(tmp_path, label_root, label_p
 def test_category_without_labels(tmp_path, label_predictions):
     root = write_label_root(tmp_path / "only_lightbox", {"lightbox": 5})
     lines = _lines(tmp_path, label_predictions)
-    with pytest.raises(UserError, match=r"line 6: category 'sunlamp' has no labels \(.*sunlamp/"
-                       r"test.json not found\)"):  # fmt: skip
+    with pytest.raises(
+        UserError,
+        match=r"line 6: category 'sunlamp' has no labels \(.*sunlamp/"
+        r"test.json not found\)",
+    ):
         _score_text(tmp_path, root, "\n".join(lines))
     lightbox_only = "\n".join(ln for ln in lines if ln.startswith("lightbox"))
     assert [p.domain for p in _score_text(tmp_path, root, lightbox_only)] == ["lightbox"]
@@ -135,10 +177,13 @@ def test_category_without_labels(tmp_path, label_predictions):
 
 @pytest.mark.parametrize(
     "content, message",
-    [(b"", r"empty file \(expected one line per lightbox and sunlamp image\)"),
-     (b"\n", r"line 1: empty line"), (b"lightbox,img\xff.jpg,1,0,0,0,0,0,5\n", r"not UTF-8 text")],
+    [
+        (b"", r"empty file \(expected one line per lightbox and sunlamp image\)"),
+        (b"\n", r"line 1: empty line"),
+        (b"lightbox,img\xff.jpg,1,0,0,0,0,0,5\n", r"not UTF-8 text"),
+    ],
     ids=["empty file", "only a newline", "not utf-8"],
-)  # fmt: skip
+)
 def test_unreadable_files(tmp_path, label_root, content, message):
     with pytest.raises(UserError, match=message):
         _score_text(tmp_path, label_root, content)

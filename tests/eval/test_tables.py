@@ -75,8 +75,14 @@ def test_predictions_csv_round_trip_is_exact(tmp_path):
     parts = []
     for seed, domain in enumerate(("synthetic/validation", "lightbox")):
         p = perturbed(domain, *random_labels(7, seed), seed=seed)
-        parts.append(replace(p, residual=rng.normal(size=(7, 9)), logvar=rng.normal(size=(7, 9)),
-                             box_iou=rng.uniform(size=7)))  # fmt: skip
+        parts.append(
+            replace(
+                p,
+                residual=rng.normal(size=(7, 9)),
+                logvar=rng.normal(size=(7, 9)),
+                box_iou=rng.uniform(size=7),
+            )
+        )
     path = write_predictions_csv(tmp_path / "predictions.csv", parts)
     back = read_predictions_csv(path)
     assert [p.domain for p in back] == ["synthetic/validation", "lightbox"]

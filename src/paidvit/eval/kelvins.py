@@ -80,8 +80,10 @@ def _parse_line(text: str, line: int) -> tuple[SubmissionRow | None, str | None]
     if line == 1 and fields[0].lower() == "category":
         return None, "line 1: unexpected header line (a Kelvins submission has no header)"
     if len(fields) != len(FIELDS):
-        return None, (f"line {line}: malformed line: expected {len(FIELDS)} comma-separated "
-                      f"fields ({','.join(FIELDS)}), got {len(fields)}")  # fmt: skip
+        return None, (
+            f"line {line}: malformed line: expected {len(FIELDS)} comma-separated "
+            f"fields ({','.join(FIELDS)}), got {len(fields)}"
+        )
     category, filename = fields[0], fields[1]
     if category not in HIL_DOMAINS:
         return None, f"line {line}: unknown category {category!r} (expected lightbox or sunlamp)"
@@ -141,16 +143,22 @@ def match_labels(
     for row in rows:
         key = (row.category, row.filename)
         if key in first_line:
-            problems.append(f"line {row.line}: duplicate row for {row.category}/{row.filename} "
-                            f"(first at line {first_line[key]})")  # fmt: skip
+            problems.append(
+                f"line {row.line}: duplicate row for {row.category}/{row.filename} "
+                f"(first at line {first_line[key]})"
+            )
             continue
         first_line[key] = row.line
         if row.category not in labels:
-            problems.append(f"line {row.line}: category {row.category!r} has no labels "
-                            f"({label_files[row.category]} not found)")  # fmt: skip
+            problems.append(
+                f"line {row.line}: category {row.category!r} has no labels "
+                f"({label_files[row.category]} not found)"
+            )
         elif row.filename not in names[row.category]:
-            problems.append(f"line {row.line}: {row.category}/{row.filename} has no label in "
-                            f"{label_files[row.category]}")  # fmt: skip
+            problems.append(
+                f"line {row.line}: {row.category}/{row.filename} has no label in "
+                f"{label_files[row.category]}"
+            )
         else:
             by_key[key] = row
     predictions = []

@@ -94,9 +94,14 @@ def concat_predictions(parts: Iterable[DomainPredictions]) -> DomainPredictions:
         domain=parts[0].domain,
         filenames=[f for p in parts for f in p.filenames],
         entries=np.concatenate([p.entries for p in parts]),
-        q_pred=cat("q_pred"), t_pred=cat("t_pred"), q_gt=cat("q_gt"), t_gt=cat("t_gt"),
-        residual=cat("residual"), logvar=cat("logvar"), box_iou=cat("box_iou"),
-    )  # fmt: skip
+        q_pred=cat("q_pred"),
+        t_pred=cat("t_pred"),
+        q_gt=cat("q_gt"),
+        t_gt=cat("t_gt"),
+        residual=cat("residual"),
+        logvar=cat("logvar"),
+        box_iou=cat("box_iou"),
+    )
 
 
 def _columns(pred: DomainPredictions) -> list[str]:
@@ -114,8 +119,11 @@ def _rows(pred: DomainPredictions) -> Iterable[list[object]]:
     s = pred.scores()
     numeric = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
     numeric += [a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score)]
-    numeric += [a[:, None] if a.ndim == 1 else a
-                for a in (pred.box_iou, pred.residual, pred.logvar) if a is not None]  # fmt: skip
+    numeric += [
+        a[:, None] if a.ndim == 1 else a
+        for a in (pred.box_iou, pred.residual, pred.logvar)
+        if a is not None
+    ]
     table = np.concatenate(numeric, axis=1).astype(np.float64)
     for name, entry, values in zip(pred.filenames, pred.entries, table, strict=True):
         yield [pred.domain, name, int(entry), *(repr(float(v)) for v in values)]
@@ -174,11 +182,18 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
             return _float_block(group, names, path) if names[0] in header else None
 
         iou = optional(("box_iou",))
-        out.append(DomainPredictions(
-            domain=domain, filenames=[r["filename"] for r in group],
-            entries=_float_block(group, ("entry",), path)[:, 0].astype(np.int64),
-            q_pred=poses[:, 0:4], t_pred=poses[:, 4:7], q_gt=poses[:, 7:11], t_gt=poses[:, 11:14],
-            residual=optional(_RES_COLUMNS), logvar=optional(_LOGVAR_COLUMNS),
-            box_iou=None if iou is None else iou[:, 0],
-        ))  # fmt: skip
+        out.append(
+            DomainPredictions(
+                domain=domain,
+                filenames=[r["filename"] for r in group],
+                entries=_float_block(group, ("entry",), path)[:, 0].astype(np.int64),
+                q_pred=poses[:, 0:4],
+                t_pred=poses[:, 4:7],
+                q_gt=poses[:, 7:11],
+                t_gt=poses[:, 11:14],
+                residual=optional(_RES_COLUMNS),
+                logvar=optional(_LOGVAR_COLUMNS),
+                box_iou=None if iou is None else iou[:, 0],
+            )
+        )
     return out

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import ROTATION_ERROR_THRESHOLD_DEG, TRANSLATION_ERROR_THRESHOLD
 from ..errors import UserError
 from ..metrics import PoseScores
 from .predictions import DomainPredictions, official_thresholds
@@ -69,37 +70,61 @@ def protocol_terms(row: Mapping[str, Any]) -> Mapping[str, Mapping[str, float]]:
     return row["thresholds_on" if row["official_thresholds"] else "thresholds_off"]
 
 
-def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
+TextTable = tuple[list[str], list[list[str]]]
+"""A table as text cells: ``(header, rows)``."""
+THRESHOLD_NOTE = (
+    "S_t, S_R (rad) and S_pose are domain means. Official thresholds (e_t < "
+    f"{TRANSLATION_ERROR_THRESHOLD:g} and e_q < {ROTATION_ERROR_THRESHOLD_DEG:g}° count as 0) "
+    "are on for lightbox and sunlamp, off for synthetic validation."
+)
+
+
+def table_cells(table: Mapping[str, Any]) -> tuple[TextTable, TextTable]:
+    """The formatted cells of the headline table and of the thresholds on/off table."""
+    header = [
+        "domain",
+        "N",
+        "E_t mean (m)",
+        "E_t median (m)",
+        "E_R mean (°)",
+        "E_R median (°)",
+        "S_t",
+        "S_R",
+        "S_pose",
+        "thresholds",
+    ]
+    sides = {"thresholds_on": "on", "thresholds_off": "off"}
+    on_off = ["domain", *(f"{t} ({label})" for label in sides.values() for t in SCORE_TERMS)]
+    rows, both = [], []
+    for name, row in table["domains"].items():
+        terms = protocol_terms(row)
+        rows.append(
+            [
+                name,
+                str(row["count"]),
+                f"{row['E_t_m']['mean']:.4f}",
+                f"{row['E_t_m']['median']:.4f}",
+                f"{row['E_R_deg']['mean']:.3f}",
+                f"{row['E_R_deg']['median']:.3f}",
+                *(f"{terms[t]['mean']:.4f}" for t in SCORE_TERMS),
+                "on" if row["official_thresholds"] else "off",
+            ]
+        )
+        both.append([name, *(f"{row[side][t]['mean']:.4f}" for side in sides for t in SCORE_TERMS)])
+    return (header, rows), (on_off, both)
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A GitHub Markdown table (no trailing newline)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
-    return lines + ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
 def to_markdown(table: Mapping[str, Any]) -> str:
     """Markdown: the per-domain results, then the score terms with and without thresholds."""
-    header = ["domain", "N", "E_t mean (m)", "E_t median (m)", "E_R mean (°)",
-              "E_R median (°)", "S_t", "S_R", "S_pose", "thresholds"]  # fmt: skip
-    rows, both = [], []
-    for name, row in table["domains"].items():
-        terms = protocol_terms(row)
-        rows.append([
-            name, str(row["count"]),
-            f"{row['E_t_m']['mean']:.4f}", f"{row['E_t_m']['median']:.4f}",
-            f"{row['E_R_deg']['mean']:.3f}", f"{row['E_R_deg']['median']:.3f}",
-            *(f"{terms[t]['mean']:.4f}" for t in SCORE_TERMS),
-            "on" if row["official_thresholds"] else "off",
-        ])  # fmt: skip
-        sides = ("thresholds_on", "thresholds_off")
-        both.append([name, *(f"{row[side][t]['mean']:.4f}" for side in sides for t in SCORE_TERMS)])
-    lines = _md_table(header, rows)
-    lines += [
-        "",
-        "S_t, S_R (rad) and S_pose are domain means. Official thresholds (e_t < 2.173e-3 and "
-        "e_q < 0.169° count as 0) are on for lightbox and sunlamp, off for synthetic validation.",
-        "",
-    ]
-    on_off = [f"{t} ({side})" for side in ("on", "off") for t in SCORE_TERMS]
-    lines += _md_table(["domain", *on_off], both)
-    return "\n".join(lines) + "\n"
+    headline, on_off = table_cells(table)
+    parts = [markdown_table(*headline), THRESHOLD_NOTE, markdown_table(*on_off)]
+    return "\n\n".join(parts) + "\n"
 
 
 def write_tables(

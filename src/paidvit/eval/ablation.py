@@ -1,0 +1,213 @@
+"""The cumulative ablation: train and evaluate each stage under one protocol, then tabulate.
+
+Each config (e.g. ``configs/g0.yaml`` … ``configs/g3.yaml``) is a stage. With
+``--runs`` the stages' finished run folders are reused: their stored config must match
+the stage's config (with the same ``--set`` overrides) on every key that defines the
+protocol, or the run is refused naming the first differing key. Without ``--runs`` each
+stage is trained into ``OUT/runs/<stage>`` through :func:`paidvit.train.train` (an
+existing run there is resumed). Each stage's checkpoint is then evaluated into
+``OUT/<stage>/`` (an evaluation of the same checkpoint file already there is reused),
+and the table of the paper's form is written::
+
+    OUT/ablation.json, OUT/ablation.md
+
+| stage | adds | lightbox E_R (°) | lightbox E_t (m) | sunlamp E_R (°) | sunlamp E_t (m) |
+
+with domain means; ``ablation.json`` also holds every stage's full per-domain table.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import Config, config_to_dict, load_config
+from ..errors import UserError
+from .evaluation import EvalOptions, checkpoint_identity, evaluate_checkpoint
+from .tables import markdown_table, read_table
+
+logger = logging.getLogger(__name__)
+
+NOT_PROTOCOL_KEYS: tuple[str, ...] = (
+    "data.root",
+    "data.num_workers",
+    "data.cache",
+    "data.skip_bad",
+    "model.backbone.weights",
+    "train.device",
+    "train.compile",
+    "train.log_every_steps",
+    "train.ckpt_every_steps",
+    "train.val_every_epochs",
+    "train.deterministic",
+    "eval",
+)
+"""Dotted keys (or sections) that may differ between a reused run and its stage config."""
+TABLE_DOMAINS: tuple[str, ...] = ("lightbox", "sunlamp")
+
+
+@dataclass
+class AblationOptions:
+    """Stages, reused runs, overrides and the evaluation options shared by every stage."""
+
+    configs: Sequence[str]
+    runs: Sequence[str] | None = None
+    overrides: Sequence[str] = ()
+    domains: Sequence[str] = TABLE_DOMAINS
+    checkpoint_name: str = "last"
+    eval: EvalOptions = field(default_factory=EvalOptions)
+
+
+@dataclass
+class AblationResult:
+    table: dict[str, Any]
+    markdown: str
+    paths: list[Path]
+
+
+def stage_name(config_path: str | Path) -> str:
+    """``configs/g2.yaml`` → ``G2`` (the file stem, upper-cased)."""
+    return Path(config_path).stem.upper()
+
+
+def stage_description(config_path: str | Path) -> str:
+    """The first comment line of the YAML file, without its ``# G2:`` prefix."""
+    for line in Path(config_path).read_text().splitlines():
+        if line.startswith("#"):
+            text = line.lstrip("#").strip()
+            return text.split(":", 1)[1].strip() if ":" in text[:12] else text
+        if line.strip():
+            break
+    return ""
+
+
+def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{dotted}."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def protocol_difference(run_cfg: Config, stage_cfg: Config) -> str | None:
+    """The first protocol key on which two configs differ, as a message; None if they agree."""
+    run, stage = _flatten(config_to_dict(run_cfg)), _flatten(config_to_dict(stage_cfg))
+    for key in sorted(set(run) | set(stage)):
+        if any(key == k or key.startswith(f"{k}.") for k in NOT_PROTOCOL_KEYS):
+            continue
+        if run.get(key) != stage.get(key):
+            return f"config key '{key}' is {run.get(key)!r} in the run but {stage.get(key)!r}"
+    return None
+
+
+def _checkpoint(run_dir: Path, name: str) -> Path:
+    path = run_dir / "checkpoints" / f"{name}.pt"
+    if not path.is_file():
+        raise UserError(f"{run_dir}: no checkpoints/{name}.pt (is the run finished?)")
+    return path
+
+
+def _reused_run(run_dir: Path, config: str, stage_cfg: Config, name: str) -> Path:
+    from ..train import load_checkpoint
+
+    ckpt_path = _checkpoint(run_dir, name)
+    from ..config import config_from_dict
+
+    run_cfg = config_from_dict(load_checkpoint(ckpt_path)["config"])
+    difference = protocol_difference(run_cfg, stage_cfg)
+    if difference:
+        raise UserError(f"{run_dir}: not the protocol of {config}: {difference} (with --set)")
+    return ckpt_path
+
+
+def _trained_run(run_dir: Path, stage_cfg: Config, name: str) -> Path:
+    from ..train import train
+
+    resume = (run_dir / "checkpoints" / "last.pt").is_file()
+    logger.info("%s %s", "resuming" if resume else "training", run_dir)
+    result = train(stage_cfg, run_dir, resume=resume)
+    if result.interrupted:
+        raise UserError(f"{run_dir}: training was interrupted; run the same command to go on")
+    return _checkpoint(run_dir, name)
+
+
+def _stage_table(ckpt: Path, data_root: str, eval_dir: Path, options: EvalOptions):
+    """The stage's metrics table: reused when ``eval_dir`` already evaluated this checkpoint."""
+    existing = eval_dir / "metrics.json"
+    if existing.is_file():
+        table = read_table(existing)
+        if table.get("meta", {}).get("checkpoint_id") == checkpoint_identity(ckpt):
+            logger.info("reusing the evaluation in %s", eval_dir)
+            return table, [existing]
+    result = evaluate_checkpoint(ckpt, data_root, eval_dir, options)
+    return result.table, result.paths
+
+
+def ablation_table(stages: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """``{"stages": [...]}``: per stage its name, config, description and per-domain table."""
+    return {"stages": list(stages)}
+
+
+def ablation_markdown(table: dict[str, Any]) -> str:
+    """The paper's table: one row per stage, E_R (°) and E_t (m) means on lightbox and sunlamp."""
+    header = ["stage", "adds"]
+    for d in TABLE_DOMAINS:
+        header += [f"{d} E_R (°)", f"{d} E_t (m)"]
+    rows = []
+    for stage in table["stages"]:
+        row = [stage["stage"], stage["description"]]
+        for d in TABLE_DOMAINS:
+            found = stage["metrics"]["domains"].get(d)
+            row += (
+                [f"{found['E_R_deg']['mean']:.3f}", f"{found['E_t_m']['mean']:.4f}"]
+                if found
+                else ["–", "–"]
+            )
+        rows.append(row)
+    return markdown_table(header, rows) + "\n"
+
+
+def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) -> AblationResult:
+    """Train (or reuse) and evaluate every stage; write ``ablation.json`` and ``ablation.md``."""
+    if options.runs is not None and len(options.runs) != len(options.configs):
+        raise UserError(
+            f"--runs names {len(options.runs)} folders for "
+            f"{len(options.configs)} --configs; give one per config"
+        )
+    out_dir = Path(out_dir)
+    overrides = [*options.overrides, f"data.root={data_root}"]
+    stages, paths = [], []
+    for i, config in enumerate(options.configs):
+        stage_cfg = load_config(config, overrides)
+        name = stage_name(config)
+        if options.runs is not None:
+            ckpt = _reused_run(Path(options.runs[i]), config, stage_cfg, options.checkpoint_name)
+        else:
+            ckpt = _trained_run(out_dir / "runs" / name.lower(), stage_cfg, options.checkpoint_name)
+        eval_options = EvalOptions(**{**options.eval.__dict__, "domains": options.domains})
+        metrics, written = _stage_table(ckpt, data_root, out_dir / name.lower(), eval_options)
+        paths += written
+        stages.append(
+            {
+                "stage": name,
+                "config": str(config),
+                "description": stage_description(config),
+                "checkpoint": str(ckpt),
+                "metrics": metrics,
+            }
+        )
+    table = ablation_table(stages)
+    markdown = ablation_markdown(table)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "ablation.json").write_text(json.dumps(table, indent=2) + "\n")
+    (out_dir / "ablation.md").write_text(markdown)
+    return AblationResult(
+        table, markdown, [*paths, out_dir / "ablation.json", out_dir / "ablation.md"]
+    )

@@ -1,0 +1,161 @@
+"""One evaluation of a checkpoint: predictions, tables, predictions file and report.
+
+:func:`evaluate_checkpoint` is what ``paidvit evaluate`` and ``paidvit ablate`` run::
+
+    OUT/metrics.json, OUT/metrics.md    per-domain tables (thresholds on and off)
+    OUT/predictions.csv                 one row per image
+    OUT/report/index.html (+ figures/)  the HTML report (unless report=False)
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import Config
+from ..data import SpeedPlusRoot, open_speedplus
+from ..data.speedplus import canonical_split
+from ..errors import UserError
+from ..models import PaidViT
+from .predictions import DomainPredictions, write_predictions_csv
+from .runner import BoxSource, EvalSettings, predict_domain
+from .tables import results_table, write_tables
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class EvalOptions:
+    """What to evaluate and how; None means the checkpoint config's ``eval``/``data`` value."""
+
+    domains: Sequence[str] | None = None
+    use_ema: bool | None = None
+    device: str = "auto"
+    batch_size: int | None = None
+    num_workers: int | None = None
+    report: bool = True
+    gradcam: bool = True
+    progress: bool = True
+    box_source: BoxSource | None = None
+
+
+@dataclass
+class Evaluation:
+    """The result: the table (as in ``metrics.json``), the predictions and every file written."""
+
+    table: dict[str, Any]
+    predictions: list[DomainPredictions]
+    paths: list[Path] = field(default_factory=list)
+
+
+def resolve_domains(root: SpeedPlusRoot, requested: Sequence[str] | None, default: Sequence[str]):
+    """Canonical domain names to evaluate.
+
+    Explicitly requested domains must have a label file; of the default ones those
+    without are skipped with a warning. Raises :class:`UserError` when none is left.
+    """
+    names = [canonical_split(d) for d in (requested or default)]
+    available = set(root.available_splits())
+    missing = [n for n in names if n not in available]
+    if missing and requested:
+        raise UserError(f"{root.label_file(missing[0])}: not found (domain {missing[0]!r})")
+    for name in missing:
+        logger.warning("skipping %s: %s not found", name, root.label_file(name))
+    kept = [n for n in dict.fromkeys(names) if n in available]
+    if not kept:
+        raise UserError(f"{root.root}: none of the domains {names} has a label file")
+    return kept
+
+
+def checkpoint_identity(path: str | Path) -> dict[str, Any]:
+    """``{"path", "bytes", "mtime_ns"}`` of a checkpoint file (to recognise a reused one)."""
+    path = Path(path)
+    stat = path.stat()
+    return {"path": str(path.resolve()), "bytes": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+
+
+def checkpoint_file(path: str | Path) -> Path:
+    """A checkpoint file, or a run folder's ``checkpoints/last.pt``."""
+    path = Path(path)
+    return path / "checkpoints" / "last.pt" if path.is_dir() else path
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, data_root: str | Path, out_dir: str | Path, options: EvalOptions
+) -> Evaluation:
+    """Evaluate ``checkpoint`` on ``data_root``'s domains; write tables, predictions, report."""
+    from ..train import load_model_from_checkpoint
+    from ..train.runtime import resolve_device
+
+    device = resolve_device(options.device)
+    root = open_speedplus(data_root)
+    if options.domains:  # fail on a bad domain before loading the model
+        resolve_domains(root, options.domains, ())
+    ckpt_path = checkpoint_file(checkpoint)
+    use_ema = True if options.use_ema is None else options.use_ema
+    model, cfg, extra = load_model_from_checkpoint(ckpt_path, use_ema=use_ema, device=device)
+    domains = resolve_domains(root, options.domains, cfg.eval.domains)
+    settings = EvalSettings(
+        device=device,
+        batch_size=options.batch_size or cfg.eval.batch_size,
+        num_workers=cfg.data.num_workers if options.num_workers is None else options.num_workers,
+        progress=options.progress,
+    )
+    start = time.perf_counter()
+    predictions = [
+        predict_domain(model, cfg, root, d, settings, options.box_source) for d in domains
+    ]
+    meta = {
+        "checkpoint": str(ckpt_path),
+        "checkpoint_id": checkpoint_identity(ckpt_path),
+        "weights": extra["weights"],
+        "step": (extra.get("progress") or {}).get("step"),
+        "data": str(Path(data_root).resolve()),
+        "backbone": cfg.model.backbone.name,
+        "img_size": cfg.model.backbone.img_size,
+        "nll": cfg.model.nll,
+        "box_source": options.box_source.name if options.box_source else "ground truth",
+        "paidvit_version": extra.get("paidvit_version"),
+        "git_sha": extra.get("git_sha"),
+        "device": str(device),
+        "seconds": round(time.perf_counter() - start, 2),
+    }
+    table = results_table(predictions, meta)
+    out_dir = Path(out_dir)
+    paths = write_tables(table, out_dir)
+    paths.append(write_predictions_csv(out_dir / "predictions.csv", predictions))
+    if options.report:
+        report = write_report(model, cfg, root, table, predictions, out_dir / "report", options)
+        paths += [report, report.parent / "figures"]
+    return Evaluation(table, predictions, paths)
+
+
+def write_report(
+    model: PaidViT,
+    cfg: Config,
+    root: SpeedPlusRoot,
+    table: dict[str, Any],
+    predictions: Sequence[DomainPredictions],
+    out_dir: Path,
+    options: EvalOptions,
+) -> Path:
+    """The HTML report with the best/median/worst cases of every domain; returns its path.
+
+    ``model`` is on ``options.device``; ``options.gradcam`` and ``options.progress`` apply.
+    """
+    from ..train.runtime import resolve_device
+    from .cases import collect_cases
+    from .report import build_report
+
+    device = resolve_device(options.device)
+    cases = [
+        c
+        for p in predictions
+        if len(p)
+        for c in collect_cases(model, cfg, root, p, device, options.gradcam)
+    ]
+    return build_report(out_dir, table, predictions, cases, options.progress)
