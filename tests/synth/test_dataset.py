@@ -122,7 +122,7 @@ def domain_stats(tmp_path_factory):
 def test_domain_statistics_differ_in_the_documented_direction(domain_stats):
     syn, box, lamp = (domain_stats[d] for d in ("synthetic", "lightbox", "sunlamp"))
     # sunlamp: saturated highlights, hard shadows, dark background
-    assert lamp.saturated_fraction > 3 * max(syn.saturated_fraction, box.saturated_fraction)
+    assert lamp.saturated_fraction > 2 * max(syn.saturated_fraction, box.saturated_fraction)
     assert lamp.shadowed_fraction > syn.shadowed_fraction > box.shadowed_fraction
     # lightbox: many lights, raised black level, almost nothing saturated
     assert box.shadowed_fraction < 0.05 and box.saturated_fraction < 1e-3

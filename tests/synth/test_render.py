@@ -11,8 +11,7 @@ from paidvit import geometry
 from paidvit.constants import TANGO_KEYPOINTS_M
 from paidvit.data.speedplus import open_speedplus
 from paidvit.errors import UserError
-from paidvit.synth import DOMAIN_NAMES, TangoRenderer, UniformPoseSampler
-from paidvit.synth import renderer as renderer_module
+from paidvit.synth import DOMAIN_NAMES, TangoRenderer, UniformPoseSampler, gl_scene
 
 SPLITS = ("synthetic/train", "synthetic/validation", "lightbox", "sunlamp")
 MASK_TOLERANCE_PX = 2.0
@@ -110,7 +109,7 @@ def test_missing_egl_is_one_clear_user_error(monkeypatch):
 
     monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
     with pytest.raises(UserError) as info:
-        renderer_module.create_gl_context()
+        gl_scene.create_gl_context()
     message = str(info.value)
     assert "\n" not in message and "libegl1" in message and "libEGL.so" in message
 

@@ -35,3 +35,13 @@ def test_mesh_is_well_formed():
     reach = np.linalg.norm(mesh.positions - np.asarray(BOUNDING_CENTER_M), axis=1).max()
     assert reach < BOUNDING_RADIUS_M
     assert mesh.interleaved().shape == (mesh.positions.shape[0], 11)
+
+
+def test_triangles_wind_counter_clockwise_seen_from_outside():
+    """The renderer culls back faces, so every triangle must face along its normal."""
+    mesh = build_tango_mesh()
+    widened = mesh.axis + mesh.radial * (mesh.radius + 0.002 * (mesh.radius >= 0))[:, None]
+    p = widened.reshape(-1, 3, 3).astype(np.float64)
+    n = mesh.normal.reshape(-1, 3, 3).sum(axis=1)
+    facing = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), n)
+    assert np.all(facing > 0)

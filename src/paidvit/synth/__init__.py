@@ -32,15 +32,17 @@ Command line: ``paidvit synth OUT ...`` and ``paidvit synth sheet ROOT`` (see
 from .camera import CameraModel, DistortionRemap, distortion_remap, speedplus_camera
 from .dataset import SPLIT_DOMAINS, SynthSummary, generate_dataset, image_rngs
 from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
+from .gl_scene import gl_context
 from .poses import CorridorPoseSampler, PoseSampler, UniformPoseSampler, keypoints_inside
-from .renderer import TangoRenderer, gl_context
+from .renderer import Rendered, TangoRenderer
 from .sheet import draw_contact_sheet
 from .stats import DomainStats, ImageCounts, image_counts
 from .tango import TangoMesh, build_tango_mesh
 
 __all__ = [
     "DOMAIN_NAMES", "SPLIT_DOMAINS", "CameraModel", "CorridorPoseSampler", "DistortionRemap",
-    "DomainStats", "ImageCounts", "Lighting", "PoseSampler", "SensorEffects", "SynthSummary",
+    "DomainStats", "ImageCounts", "Lighting", "PoseSampler", "Rendered", "SensorEffects",
+    "SynthSummary",
     "TangoMesh", "TangoRenderer", "UniformPoseSampler", "build_tango_mesh", "distortion_remap",
     "draw_contact_sheet", "generate_dataset", "gl_context", "image_counts", "image_rngs",
     "keypoints_inside", "sample_domain", "speedplus_camera",

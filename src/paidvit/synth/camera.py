@@ -18,7 +18,8 @@ coefficients (which act on normalised coordinates) are unchanged.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -36,6 +37,7 @@ from ..constants import (
 
 RENDER_MARGIN_PX = 3
 """Extra pinhole pixels around the area the remap reads (bilinear footprint and slack)."""
+MAP_BLOCK_ROWS = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +144,29 @@ def _render_camera(camera: CameraModel, rays: np.ndarray) -> tuple[tuple[int, in
     return size, K_render
 
 
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Temporarily limit torch's intra-op threads (many small ops thrash shared cores)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _pixel_grid_rays(camera: CameraModel) -> np.ndarray:
+    """``(H, W, 2)`` undistorted rays of every pixel, in row blocks that stay in cache."""
+    u = np.arange(camera.width, dtype=np.float64)
+    rays = np.empty((camera.height, camera.width, 2))
+    with torch_threads(1):
+        for top in range(0, camera.height, MAP_BLOCK_ROWS):
+            v = np.arange(top, min(top + MAP_BLOCK_ROWS, camera.height), dtype=np.float64)
+            uu, vv = np.meshgrid(u, v)
+            rays[top : top + len(v)] = camera.pixel_rays(np.stack((uu, vv), axis=-1))
+    return rays
+
+
 @lru_cache(maxsize=4)
 def _distortion_remap_cached(key: tuple[float, ...]) -> DistortionRemap:
     import cv2
@@ -149,8 +174,7 @@ def _distortion_remap_cached(key: tuple[float, ...]) -> DistortionRemap:
     width, height = int(key[0]), int(key[1])
     K = np.array(key[2:11], dtype=np.float64).reshape(3, 3)
     camera = CameraModel(width, height, K, np.array(key[11:16], dtype=np.float64))
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    rays = camera.pixel_rays(np.stack((u, v), axis=-1))  # (H, W, 2)
+    rays = _pixel_grid_rays(camera)  # (H, W, 2)
     size, K_render = _render_camera(camera, rays)
     map_xy = geometry.normalized_to_pixels(torch.from_numpy(rays), torch.from_numpy(K_render))
     map_xy = map_xy.numpy().astype(np.float32)  # (H, W, 2)
@@ -182,8 +206,3 @@ def gl_projection(K: np.ndarray, size: tuple[int, int], near_m: float, far_m: fl
         ],
         dtype=np.float64,
     )
-
-
-def field_of_view_deg(camera: CameraModel) -> float:
-    """Full horizontal field of view in degrees (of the undistorted pinhole)."""
-    return math.degrees(2 * math.atan(0.5 * camera.width / camera.K[0, 0]))

@@ -30,13 +30,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 
 from .. import geometry
 from ..data.speedplus import SPLITS
 from ..errors import UserError
-from .camera import CameraModel, speedplus_camera
+from .camera import CameraModel, speedplus_camera, torch_threads
 from .poses import PoseSampler, UniformPoseSampler
 from .stats import DomainStats, ImageCounts, image_counts
 
@@ -50,6 +51,15 @@ SPLIT_DOMAINS: dict[str, str] = {
 }
 """Split → illumination domain, in generation order (also the split ids 0–3 of the RNG)."""
 JPEG_QUALITY = 95
+PNG_MASK_OPTIONS = [
+    cv2.IMWRITE_PNG_COMPRESSION, 1,
+    cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+    cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE,
+]  # fmt: skip
+"""8-bit grayscale masks, run-length coded without row filters: 4× faster than the default
+and smaller on binary masks."""
+STAGES = ("pose", "render", "remap", "post", "stats", "encode", "write")
+"""Per-image stages timed by the generator (render = GL passes and read-back)."""
 MIN_SIZE_PX, MAX_SIZE_PX = 32, 8192
 
 
@@ -58,6 +68,14 @@ class _Task:
     split: str
     index: int
     filename: str
+
+
+@dataclass(frozen=True)
+class _Result:
+    label: dict[str, Any]
+    counts: ImageCounts
+    seconds: dict[str, float]
+    """Time per stage of this image (see :data:`STAGES`)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +100,8 @@ class SynthSummary:
         workers: worker processes used.
         domain_stats: per domain (``synthetic``, ``lightbox``, ``sunlamp``) statistics,
             see :mod:`paidvit.synth.stats`.
+        stage_ms: mean milliseconds per image of each of :data:`STAGES`, as measured in
+            the process that rendered it (with several workers they overlap in time).
     """
 
     root: Path
@@ -90,6 +110,7 @@ class SynthSummary:
     seconds: float
     workers: int
     domain_stats: dict[str, DomainStats] = field(default_factory=dict)
+    stage_ms: dict[str, float] = field(default_factory=dict)
 
     @property
     def images(self) -> int:
@@ -107,6 +128,7 @@ class SynthSummary:
             f"wrote {self.images} images ({split_text}) of {w}x{h} to {self.root}",
             f"in {self.seconds:.1f} s with {self.workers} worker(s): "
             f"{self.images_per_second:.1f} images/s",
+            "per image: " + ", ".join(f"{k} {v:.1f}" for k, v in self.stage_ms.items()) + " ms",
             f"{'domain':<10} {'images':>6} {'mean int.':>9} {'saturated':>9} {'shadowed fg':>11}",
         ]
         for name, s in self.domain_stats.items():
@@ -173,23 +195,29 @@ def image_rngs(
     return np.random.default_rng(pose_seq), np.random.default_rng(look_seq)
 
 
-def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> tuple[dict, ImageCounts]:
-    """Render, encode and write one image and its mask; return its label and counts."""
-    import cv2
-
+def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> _Result:
+    """Render, encode and write one image and its mask; return its label, counts, timings."""
     from .renderer import TangoRenderer
 
     domain = SPLIT_DOMAINS[task.split]
     if domain not in renderers:
         renderers[domain] = TangoRenderer(camera=job.camera, domain=domain)
+    renderer = renderers[domain]
+    before = dict(renderer.timings)
+    t0 = time.perf_counter()
     pose_rng, look_rng = image_rngs(job.seed, task.split, task.index)
     R, t = job.sampler.sample(pose_rng, job.camera)
-    image, mask, unlit, *_ = renderers[domain].render_detailed(R, t, look_rng)
-    folder = job.root / SPLITS[task.split][0]
+    t1 = time.perf_counter()
+    image, mask, unlit, *_ = renderer.render_detailed(R, t, look_rng)
+    t2 = time.perf_counter()
+    counts = image_counts(image, mask, unlit)
+    t3 = time.perf_counter()
     ok_img, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-    ok_mask, png = cv2.imencode(".png", mask, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    ok_mask, png = cv2.imencode(".png", mask, PNG_MASK_OPTIONS)
     if not (ok_img and ok_mask):
         raise RuntimeError(f"OpenCV could not encode {task.filename}")
+    t4 = time.perf_counter()
+    folder = job.root / SPLITS[task.split][0]
     (folder / "images" / task.filename).write_bytes(jpg.tobytes())
     (folder / "masks" / (Path(task.filename).stem + ".png")).write_bytes(png.tobytes())
     q, r = geometry.pose_to_speedplus_label(torch.from_numpy(R), torch.from_numpy(t))
@@ -198,7 +226,9 @@ def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> tuple[dic
         "q_vbs2tango_true": q.tolist(),
         "r_Vo2To_vbs_true": r.tolist(),
     }
-    return label, image_counts(image, mask, unlit)
+    seconds = {k: renderer.timings[k] - before.get(k, 0.0) for k in ("render", "remap", "post")}
+    seconds.update(pose=t1 - t0, stats=t3 - t2, encode=t4 - t3, write=time.perf_counter() - t4)
+    return _Result(label, counts, seconds)
 
 
 _WORKER: dict[str, Any] = {}
@@ -212,26 +242,27 @@ def _init_worker(job: _Job) -> None:
     _WORKER["renderers"] = {}
 
 
-def _worker_task(task: _Task) -> tuple[dict, ImageCounts]:
+def _worker_task(task: _Task) -> _Result:
     return _render_task(_WORKER["job"], _WORKER["renderers"], task)
 
 
 def _run(job: _Job, tasks: list[_Task], workers: int, progress: bool):
-    """Yield ``(task, label, counts)`` in task order, in-process or from a spawn pool."""
+    """Yield ``(task, result)`` in task order, in-process or from a spawn pool."""
     from tqdm import tqdm
 
     bar = tqdm(total=len(tasks), unit="img", desc="synth", disable=not progress)
     try:
         if workers == 1:
             renderers: dict[str, Any] = {}
-            for task in tasks:
-                yield task, *_render_task(job, renderers, task)
-                bar.update()
+            with torch_threads(1):  # the per-image geometry is many tiny torch ops
+                for task in tasks:
+                    yield task, _render_task(job, renderers, task)
+                    bar.update()
             return
         chunk = max(1, min(8, len(tasks) // (8 * workers)))
         with mp.get_context("spawn").Pool(workers, _init_worker, (job,)) as pool:
             for task, result in zip(tasks, pool.imap(_worker_task, tasks, chunk), strict=True):
-                yield task, *result
+                yield task, result
                 bar.update()
     finally:
         bar.close()
@@ -282,13 +313,24 @@ def generate_dataset(
     tasks = _tasks(counts)
     labels: dict[str, list[dict]] = {split: [] for split in counts}
     per_domain: dict[str, list[ImageCounts]] = {}
+    stage_s = dict.fromkeys(STAGES, 0.0)
+    workers = min(workers, len(tasks))
     start = time.perf_counter()
-    for task, label, image_stats in _run(job, tasks, min(workers, len(tasks)), progress):
-        labels[task.split].append(label)
-        per_domain.setdefault(SPLIT_DOMAINS[task.split], []).append(image_stats)
+    for task, result in _run(job, tasks, workers, progress):
+        labels[task.split].append(result.label)
+        per_domain.setdefault(SPLIT_DOMAINS[task.split], []).append(result.counts)
+        for stage, seconds in result.seconds.items():
+            stage_s[stage] += seconds
     for split, entries in labels.items():
         folder, label_file = SPLITS[split]
         _write_json(root / folder / label_file, entries)
     seconds = time.perf_counter() - start
-    stats = {d: DomainStats.from_counts(c) for d, c in per_domain.items()}
-    return SynthSummary(root, size, counts, seconds, min(workers, len(tasks)), stats)  # type: ignore[arg-type]
+    return SynthSummary(
+        root=root,
+        size=size,
+        counts=counts,
+        seconds=seconds,
+        workers=workers,  # type: ignore[arg-type]
+        domain_stats={d: DomainStats.from_counts(c) for d, c in per_domain.items()},
+        stage_ms={k: 1e3 * v / len(tasks) for k, v in stage_s.items()},
+    )

@@ -1,7 +1,8 @@
 """The three illumination domains: per-image lighting and sensor parameters.
 
 ``synthetic``
-    (train and validation) a sun-like directional key light with shadows, an
+    (train and validation) a sun-like directional key light with shadows (not from far
+    behind the target: the camera-frame z of its direction is at most 0.3), an
     Earth-albedo fill from the Earth's direction, the Earth in the background of about
     half of the images, a clean sensor.
 ``lightbox``
@@ -124,14 +125,22 @@ def _earth(rng: np.random.Generator) -> Earth:
     return Earth(centre=(1.0 + altitude) * nadir, rotation=_random_rotation(rng))
 
 
+def _front_lit_direction(rng: np.random.Generator, max_z: float = 0.3) -> np.ndarray:
+    """A uniform direction with ``z <= max_z``: the light at most ~17° behind the target."""
+    while True:
+        d = random_direction(rng)
+        if d[2] <= max_z:
+            return d
+
+
 def _synthetic(rng: np.random.Generator) -> tuple[Lighting, SensorEffects]:
-    key = random_direction(rng)
+    key = _front_lit_direction(rng)
     earth = _earth(rng) if rng.uniform() < EARTH_PROBABILITY else None
     albedo_dir = earth.centre / np.linalg.norm(earth.centre) if earth else random_direction(rng)
     fill_dirs, fill = _fills([albedo_dir], [rng.uniform(0.04, 0.25)])
     light = Lighting(
         key_dir=key,
-        key_intensity=rng.uniform(0.75, 1.05),
+        key_intensity=rng.uniform(1.0, 1.6),
         fill_dirs=fill_dirs,
         fill_intensity=fill,
         ambient=rng.uniform(0.01, 0.03),
@@ -172,7 +181,7 @@ def _sunlamp(rng: np.random.Generator) -> tuple[Lighting, SensorEffects]:
     fill_dirs, fill = _fills([], [])
     light = Lighting(
         key_dir=key,
-        key_intensity=rng.uniform(2.0, 4.0),
+        key_intensity=rng.uniform(3.0, 6.0),
         fill_dirs=fill_dirs,
         fill_intensity=fill,
         ambient=rng.uniform(0.0, 0.01),

@@ -9,6 +9,8 @@ OpenCV images; random numbers come from the image's own generator.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .domains import SensorEffects
@@ -20,6 +22,29 @@ BLOOM_SIGMA_FRAC = 0.012
 """Bloom halo σ as a fraction of the image width."""
 GLARE_LENGTH_FRAC = 0.08
 """Glare streak decay length as a fraction of the image width."""
+NOISE_MARGIN_PX = 64
+NOISE_FIELD_SEED = 20230317
+"""Read noise is cut at a random offset out of one fixed Gaussian field per image size,
+slightly larger than the image *(choice, for speed: drawing 2.3 M normals per image cost
+more than the rest of the sensor model)*; the offset comes from the image's generator."""
+
+
+@lru_cache(maxsize=2)
+def _noise_field(shape: tuple[int, int]) -> np.ndarray:
+    h, w = shape
+    rng = np.random.default_rng(NOISE_FIELD_SEED)
+    return rng.standard_normal((h + NOISE_MARGIN_PX, w + NOISE_MARGIN_PX), dtype=np.float32)
+
+
+def _add_noise(image: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """``image`` (uint8) plus Gaussian noise of σ = ``sigma`` grey levels, rounded, clipped."""
+    import cv2
+
+    h, w = image.shape
+    oy, ox = (int(x) for x in rng.integers(0, NOISE_MARGIN_PX, 2))
+    noise = np.ascontiguousarray(_noise_field((h, w))[oy : oy + h, ox : ox + w])
+    noisy = cv2.scaleAdd(noise, float(sigma), image.astype(np.float32))
+    return cv2.convertScaleAbs(cv2.max(noisy, 0.0))
 
 
 def _glare_kernel(length_px: float, angle_deg: float) -> np.ndarray:
@@ -69,14 +94,11 @@ def apply_sensor(
     image = radiance
     if effects.bloom > 0 or effects.glare > 0:
         halo = _halo(overexposed, effects)
-        image = cv2.add(image.astype(np.float32), halo)
-        image = np.clip(image, 0, 255).astype(np.uint8)
+        image = cv2.convertScaleAbs(cv2.add(image.astype(np.float32), halo))  # ≥ 0: no abs
     if effects.gain != 1.0 or effects.black_level != 0.0:
         image = cv2.convertScaleAbs(image, alpha=effects.gain, beta=effects.black_level)
     if effects.blur_sigma_px > 0:
         image = cv2.GaussianBlur(image, (0, 0), effects.blur_sigma_px)
     if effects.noise_sigma > 0:
-        noise = rng.standard_normal(image.shape, dtype=np.float32)
-        noisy = cv2.scaleAdd(noise, effects.noise_sigma, image.astype(np.float32))
-        image = np.clip(noisy + 0.5, 0, 255).astype(np.uint8)
+        image = _add_noise(image, effects.noise_sigma, rng)
     return image

@@ -59,6 +59,7 @@ void main() {
 EARTH_FRAGMENT = f"""
 #version 330
 uniform vec4 u_K;            // fx, fy, cx, cy of the pinhole render camera
+uniform float u_downscale;   // this pass runs at 1/u_downscale of the render resolution
 uniform vec3 u_centre;       // Earth centre, Earth radii, camera frame
 uniform mat3 u_earth_rot;    // camera frame -> Earth texture frame
 uniform vec3 u_sun_dir;
@@ -66,7 +67,7 @@ uniform float u_sun;
 uniform sampler2D u_albedo;  // equirectangular albedo, R8
 out vec4 f_color;
 void main() {{
-    vec2 uv = gl_FragCoord.xy - 0.5;
+    vec2 uv = gl_FragCoord.xy * u_downscale - 0.5;  // pixel centre in render pixels
     vec3 d = normalize(vec3((uv.x - u_K.z) / u_K.x, (uv.y - u_K.w) / u_K.y, 1.0));
     float b = dot(d, u_centre);
     float c = dot(u_centre, u_centre) - 1.0;
@@ -76,9 +77,11 @@ void main() {{
         vec3 n = normalize(d * (b - sqrt(disc)) - u_centre);
         vec3 m = u_earth_rot * n;
         vec2 tex = vec2(atan(m.y, m.x) / 6.2831853 + 0.5, acos(clamp(m.z, -1.0, 1.0)) / 3.1415927);
-        float lit = max(dot(n, u_sun_dir), 0.0);
+        float lit = smoothstep(-0.05, 0.2, dot(n, u_sun_dir)) * max(dot(n, u_sun_dir) + 0.05, 0.0);
         float rim = pow(1.0 - max(dot(n, -d), 0.0), 4.0);
-        radiance = u_sun * (texture(u_albedo, tex).r * lit + 0.25 * rim * sqrt(lit));
+        // the texture is coarse at this scale: modulate it with a 16x finer copy of itself
+        float albedo = texture(u_albedo, tex).r * (0.55 + 0.9 * texture(u_albedo, tex * 16.0).r);
+        radiance = u_sun * (albedo * lit + 0.25 * rim * sqrt(lit));
     }} else if (b > 0.0) {{
         // thin atmospheric glow just outside the limb
         float h = sqrt(max(dot(u_centre, u_centre) - b * b, 0.0)) - 1.0;
@@ -88,6 +91,16 @@ void main() {{
     float e = radiance;
     f_color = vec4(clamp(e, 0.0, 1.0), clamp((e - 1.0) / {BLOOM_RANGE}, 0.0, 1.0), 0.0, 0.0);
 }}
+"""
+
+UPSAMPLE_FRAGMENT = """
+#version 330
+uniform sampler2D u_source;  // a low-resolution background (R, G), bilinearly enlarged
+uniform vec2 u_size;         // render size, pixels
+out vec4 f_color;
+void main() {
+    f_color = vec4(texture(u_source, gl_FragCoord.xy / u_size).rg, 0.0, 0.0);
+}
 """
 
 SPACECRAFT_VERTEX = (
@@ -130,6 +143,7 @@ uniform vec3 u_key_dir;
 uniform float u_key;
 uniform vec3 u_fill_dir[N_FILL];
 uniform float u_fill[N_FILL];
+uniform int u_n_fill;                // fill lights in use (the first u_n_fill)
 uniform float u_ambient;
 uniform float u_spec_gain;
 uniform float u_shininess_scale;
@@ -154,7 +168,7 @@ vec2 face_uv(vec3 p, vec3 n) {{
 
 vec3 perturbed_normal(vec3 n, float amount) {{
     if (amount <= 0.0) return n;
-    vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 2.7).rg * 2.0 - 1.0;
+    vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 1.3).rg * 2.0 - 1.0;
     vec3 t = normalize(cross(n, abs(n.z) < 0.9 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
     vec3 b = cross(n, t);
     return normalize(n + amount * (slope.x * t + slope.y * b));
@@ -203,7 +217,7 @@ void main() {{
     float direct = u_key * vis * max(dot(n, u_key_dir), 0.0);
     float radiance = u_ambient * albedo + albedo * direct
                      + u_key * vis * blinn_phong(n, v, u_key_dir, spec, shin);
-    for (int i = 0; i < N_FILL; ++i) {{
+    for (int i = 0; i < u_n_fill; ++i) {{
         float irradiance = u_fill[i] * max(dot(n, u_fill_dir[i]), 0.0);
         direct += irradiance;
         radiance += albedo * irradiance + u_fill[i] * blinn_phong(n, v, u_fill_dir[i], spec, shin);

@@ -12,9 +12,9 @@ For a set of grayscale images with masks:
   (solar cells) do not count and lit pixels pushed up by a black level still count.
 
 The generator computes them on each image just before JPEG encoding. Expected
-direction *(by design)*: sunlamp has the most saturated and the most shadowed pixels
-and a darker background than synthetic; lightbox has the fewest shadowed pixels (many
-lights, raised black level).
+direction *(by design, checked by the tests)*: sunlamp has by far the most saturated and
+the most shadowed pixels; lightbox has the highest mean intensity (its raised black
+level), almost no saturated and the fewest shadowed pixels; synthetic lies in between.
 """
 
 from __future__ import annotations

@@ -111,9 +111,18 @@ class _Builder:
     rows: list[np.ndarray]
 
     def _append(self, axis, radial, radius, normal, material: Material) -> None:
+        """One triangle, turned counter-clockwise about its normal (seen from outside).
+
+        The winding is decided on the rod as the renderer may widen it (radius + 1 mm),
+        so that triangles that are degenerate at the physical radius are oriented too.
+        """
         mat = np.full((3, 1), float(material))
         cols = (axis, radial, np.asarray(radius, np.float64)[:, None], normal, mat)
-        self.rows.append(np.concatenate([np.asarray(c, np.float64) for c in cols], axis=1))
+        row = np.concatenate([np.asarray(c, np.float64) for c in cols], axis=1)  # (3, 11)
+        p = row[:, 0:3] + row[:, 3:6] * (row[:, 6:7] + 1e-3 * np.any(row[:, 3:6], axis=1)[:, None])
+        if np.dot(np.cross(p[1] - p[0], p[2] - p[0]), row[:, 7:10].sum(axis=0)) < 0:
+            row = row[[0, 2, 1]]
+        self.rows.append(row)
 
     def quad(self, corners, normal, material: Material) -> None:
         """A planar quad ``(4, 3)`` in order around its edge, as two triangles."""

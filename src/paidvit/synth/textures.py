@@ -46,8 +46,8 @@ def earth_albedo(size: tuple[int, int] = (1024, 512)) -> np.ndarray:
 def wrinkle_slopes(size: int = 256) -> np.ndarray:
     """``(size, size, 2)`` uint8 slopes (x, y) of a creased foil height field, 128 = flat."""
     rng = np.random.default_rng(WRINKLE_TEXTURE_SEED)
-    creases = 1.0 - np.abs(periodic_noise((size, size), 2.2, rng))  # ridged: sharp folds
-    height = creases + 0.4 * periodic_noise((size, size), 3.0, rng)
+    creases = 1.0 - np.abs(periodic_noise((size, size), 3.0, rng))  # ridged: sharp folds
+    height = creases + 0.6 * periodic_noise((size, size), 3.6, rng)
     gx = 0.5 * (np.roll(height, -1, axis=1) - np.roll(height, 1, axis=1))
     gy = 0.5 * (np.roll(height, -1, axis=0) - np.roll(height, 1, axis=0))
     scale = np.percentile(np.abs(np.stack((gx, gy))), 98)

@@ -1,0 +1,233 @@
+"""The OpenGL side of the renderer: one EGL context per process and the scene drawn in it.
+
+:class:`GLScene` holds, for one render camera, the compiled programs, the spacecraft mesh,
+the textures and the framebuffers, and :meth:`GLScene.draw` renders one undistorted
+pinhole frame into an RGBA8 buffer (channel meanings in :mod:`.shaders`). Passes:
+
+1. the key light's shadow map (orthographic, framed on the spacecraft's bounding sphere,
+   its resolution matched to the spacecraft's apparent size, 256–2048 texels);
+2. the Earth, when present, at 1/:data:`EARTH_DOWNSCALE` resolution (it is smooth at
+   pixel scale), enlarged bilinearly into the frame;
+3. the spacecraft, with back faces culled, depth-tested, shaded with the shadow map.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+from . import shaders
+from .camera import CameraModel, distortion_remap, gl_projection
+from .domains import Lighting
+from .tango import BOUNDING_CENTER_M, BOUNDING_RADIUS_M, MATERIALS, build_tango_mesh
+from .textures import earth_albedo, wrinkle_slopes
+
+log = logging.getLogger(__name__)
+
+NEAR_M, FAR_M = 0.05, 100.0
+MIN_ROD_RADIUS_PX = 1.0
+"""Antenna rods are drawn at least this many output pixels in radius *(choice)*."""
+EARTH_DOWNSCALE = 2
+EARTH_SUN_SCALE = 0.6
+"""The Earth is exposed at 0.6× the key light so that its clouds rarely saturate *(choice)*."""
+SHADOW_MAP_PX = (256, 2048)
+"""Smallest and largest shadow map; in between, the spacecraft's apparent diameter."""
+EGL_HELP = (
+    "headless OpenGL is not available: moderngl could not create an EGL context ({err}). "
+    "Install an EGL driver, e.g. `apt-get install libegl1 libgl1-mesa-dri` (Mesa, CPU "
+    "rendering with llvmpipe) or your GPU vendor's EGL (libnvidia-gl)"
+)
+
+
+def create_gl_context() -> Any:
+    """A new standalone EGL context (OpenGL ≥ 3.3); UserError naming what to install if none."""
+    import moderngl
+
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl", require=330)
+    except Exception as exc:  # moderngl/glcontext raise plain Exception subclasses
+        first_line = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise UserError(EGL_HELP.format(err=first_line)) from None
+    log.debug("GL context: %s, %s", ctx.info["GL_RENDERER"], ctx.info["GL_VERSION"])
+    return ctx
+
+
+@lru_cache(maxsize=1)
+def gl_context() -> Any:
+    """The process's one GL context, created on first use and then reused."""
+    return create_gl_context()
+
+
+def _mat(M: np.ndarray) -> bytes:
+    """A matrix as GLSL's column-major float32 bytes."""
+    return np.ascontiguousarray(M.T, dtype=np.float32).tobytes()
+
+
+def light_matrix(R_cam_obj: np.ndarray, t_cam_obj: np.ndarray, key_dir: np.ndarray) -> np.ndarray:
+    """``(4, 4)`` camera frame → orthographic clip space of the key light's shadow map.
+
+    The box is the spacecraft's bounding sphere; depth grows along the light's travel.
+    """
+    w = -np.asarray(key_dir, np.float64)
+    e1 = np.cross(w, (1.0, 0.0, 0.0) if abs(w[0]) < 0.9 else (0.0, 1.0, 0.0))
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(w, e1)
+    centre = R_cam_obj @ np.asarray(BOUNDING_CENTER_M) + t_cam_obj
+    rows = np.stack((e1, e2, w)) / BOUNDING_RADIUS_M  # (3, 3)
+    M = np.eye(4)
+    M[:3, :3] = rows
+    M[:3, 3] = -rows @ centre
+    return M
+
+
+def shadow_map_size(depth_m: float, focal_px: float) -> int:
+    """Shadow-map side: the power of two ≥ the spacecraft's apparent diameter, clamped."""
+    diameter_px = 2 * BOUNDING_RADIUS_M * focal_px / max(depth_m, 1e-3)
+    side = 2 ** math.ceil(math.log2(max(diameter_px, 1.0)))
+    return int(min(max(side, SHADOW_MAP_PX[0]), SHADOW_MAP_PX[1]))
+
+
+class GLScene:
+    """GL objects for one render camera: programs, mesh, textures, framebuffers."""
+
+    def __init__(self, camera: CameraModel) -> None:
+        import moderngl
+
+        self.ctx = ctx = gl_context()
+        self.remap = distortion_remap(camera)
+        self.focal_px = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
+        w, h = self.remap.render_size
+        vbo = ctx.buffer(build_tango_mesh().interleaved().tobytes())
+        names = ("in_axis", "in_radial", "in_radius", "in_normal", "in_material")
+        self.prog = ctx.program(shaders.SPACECRAFT_VERTEX, shaders.SPACECRAFT_FRAGMENT)
+        self.vao = ctx.vertex_array(self.prog, [(vbo, "3f 3f 1f 3f 1f", *names)])
+        self.shadow_prog = ctx.program(shaders.SHADOW_VERTEX, shaders.SHADOW_FRAGMENT)
+        self.shadow_vao = ctx.vertex_array(self.shadow_prog, [(vbo, "3f 3f 1f 16x", *names[:3])])
+        self.earth_prog = ctx.program(shaders.FULLSCREEN_VERTEX, shaders.EARTH_FRAGMENT)
+        self.earth_vao = ctx.vertex_array(self.earth_prog, [])
+        self.upsample_prog = ctx.program(shaders.FULLSCREEN_VERTEX, shaders.UPSAMPLE_FRAGMENT)
+        self.upsample_vao = ctx.vertex_array(self.upsample_prog, [])
+        self._shadow_fbos: dict[int, tuple[Any, Any]] = {}
+        self.earth_tex = self._texture(earth_albedo(), 1)
+        self.wrinkle_tex = self._texture(wrinkle_slopes(), 2)
+        small = (math.ceil(w / EARTH_DOWNSCALE), math.ceil(h / EARTH_DOWNSCALE))
+        self.background_tex = ctx.texture(small, 2)
+        self.background_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.background_fbo = ctx.framebuffer(color_attachments=[self.background_tex])
+        self.fbo = ctx.simple_framebuffer((w, h), components=4)
+        self.pixels = np.empty((h, w, 4), np.uint8)
+        self._set_static_uniforms(w, h, small)
+
+    def _texture(self, data: np.ndarray, components: int) -> Any:
+        import moderngl
+
+        tex = self.ctx.texture(data.shape[1::-1], components, np.ascontiguousarray(data).tobytes())
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        return tex
+
+    def _shadow_target(self, side: int) -> tuple[Any, Any]:
+        """The (depth texture, framebuffer) of a shadow map of ``side`` texels (cached)."""
+        import moderngl
+
+        if side not in self._shadow_fbos:
+            tex = self.ctx.depth_texture((side, side))
+            tex.compare_func = "<="
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._shadow_fbos[side] = (tex, self.ctx.framebuffer(depth_attachment=tex))
+        return self._shadow_fbos[side]
+
+    def _set_static_uniforms(self, w: int, h: int, small: tuple[int, int]) -> None:
+        mats = [MATERIALS[m] for m in sorted(MATERIALS)]
+        self.prog["u_albedo"].value = [m.albedo for m in mats]
+        self.prog["u_spec"].value = [m.specular for m in mats]
+        self.prog["u_shininess"].value = [m.shininess for m in mats]
+        self.prog["u_wrinkle"].value = [m.wrinkle for m in mats]
+        self.prog["u_wrinkle_tex"].value = 0
+        self.prog["u_shadow_map"].value = 1
+        self.prog["u_proj"].write(_mat(gl_projection(self.remap.K_render, (w, h), NEAR_M, FAR_M)))
+        self.prog["u_min_radius_per_m"].value = MIN_ROD_RADIUS_PX / self.focal_px
+        K = self.remap.K_render
+        self.earth_prog["u_K"].value = (K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+        self.earth_prog["u_downscale"].value = float(EARTH_DOWNSCALE)
+        self.earth_prog["u_albedo"].value = 2
+        self.upsample_prog["u_source"].value = 3
+        extent = (small[0] * EARTH_DOWNSCALE, small[1] * EARTH_DOWNSCALE)
+        self.upsample_prog["u_size"].value = tuple(float(x) for x in extent)
+
+    def draw(self, R: np.ndarray, t: np.ndarray, light: Lighting) -> np.ndarray:
+        """Render one pinhole frame; returns the shared ``(H_r, W_r, 4)`` uint8 buffer."""
+        import moderngl
+
+        ctx = self.ctx
+        L = light_matrix(R, t, light.key_dir)
+        for prog in (self.prog, self.shadow_prog):
+            prog["u_R"].write(_mat(R))
+            prog["u_t"].value = tuple(t)
+        ctx.disable(moderngl.CULL_FACE)
+        shadow_tex, shadow_fbo = self._shadow_target(shadow_map_size(t[2], self.focal_px))
+        if light.shadows:
+            ctx.enable(moderngl.DEPTH_TEST)
+            self.shadow_prog["u_light"].write(_mat(L))
+            shadow_fbo.use()
+            shadow_fbo.clear(depth=1.0)
+            ctx.polygon_offset = (2.0, 4.0)
+            self.shadow_vao.render(moderngl.TRIANGLES)
+            ctx.polygon_offset = (0.0, 0.0)
+        self.fbo.use()
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        if light.earth is not None:
+            self._draw_earth(light)
+        self._set_lighting(L, light)
+        self.wrinkle_tex.use(0)
+        shadow_tex.use(1)
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.front_face = "cw"  # the projection mirrors y (see gl_projection)
+        self.vao.render(moderngl.TRIANGLES)
+        self.fbo.read_into(self.pixels, components=4)
+        return self.pixels
+
+    def _draw_earth(self, light: Lighting) -> None:
+        import moderngl
+
+        p = self.earth_prog
+        p["u_centre"].value = tuple(light.earth.centre)
+        p["u_earth_rot"].write(_mat(light.earth.rotation))
+        p["u_sun_dir"].value = tuple(light.key_dir)
+        p["u_sun"].value = EARTH_SUN_SCALE * light.key_intensity
+        self.ctx.disable(moderngl.DEPTH_TEST)
+        self.earth_tex.use(2)
+        self.background_fbo.use()
+        self.earth_vao.render(moderngl.TRIANGLES, vertices=3)
+        self.fbo.use()
+        self.background_tex.use(3)
+        self.upsample_vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def _set_lighting(self, L: np.ndarray, light: Lighting) -> None:
+        p = self.prog
+        p["u_light"].write(_mat(L))
+        p["u_shadows"].value = bool(light.shadows)
+        p["u_key_dir"].value = tuple(light.key_dir)
+        p["u_key"].value = light.key_intensity
+        p["u_fill_dir"].write(np.asarray(light.fill_dirs, np.float32).tobytes())
+        p["u_fill"].value = list(light.fill_intensity)
+        p["u_n_fill"].value = int(np.count_nonzero(light.fill_intensity))
+        p["u_ambient"].value = light.ambient
+        p["u_spec_gain"].value = light.specular_gain
+        p["u_shininess_scale"].value = light.shininess_scale
+
+
+@lru_cache(maxsize=4)
+def _scene_cached(key: tuple[float, ...]) -> GLScene:
+    width, height = int(key[0]), int(key[1])
+    K = np.array(key[2:11], dtype=np.float64).reshape(3, 3)
+    return GLScene(CameraModel(width, height, K, np.array(key[11:16], dtype=np.float64)))
+
+
+def gl_scene(camera: CameraModel) -> GLScene:
+    """The process's scene for ``camera`` (built once, shared by every renderer)."""
+    return _scene_cached(camera.key())
