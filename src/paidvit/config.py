@@ -200,7 +200,11 @@ class TrainConfig:
     max_steps: int | None = None
     """Stop after this many optimizer steps (smoke runs, budgets)."""
     max_nonfinite_in_row: int = 20
+    """Stop (last good checkpoint intact) after this many non-finite steps in a row."""
     deterministic: bool = False
+    """Deterministic kernels (bitwise-reproducible resume on CPU; slower on GPU)."""
+    ddp_find_unused_parameters: bool = False
+    """DDP: let some parameters get no gradient (e.g. a head built but its loss weight 0)."""
 
 
 @dataclass

@@ -1,0 +1,210 @@
+"""Self-describing, atomically written training checkpoints.
+
+A checkpoint is one ``torch.save`` file holding only tensors and plain containers, so it
+loads with ``torch.load(weights_only=True)`` (no code runs on load):
+
+=================  ============================================================
+key                what
+=================  ============================================================
+format, version    ``"paidvit-checkpoint"`` and :data:`CHECKPOINT_VERSION`
+paidvit_version    the package version that wrote it; ``git_sha`` its commit
+config             the resolved config tree (:func:`paidvit.config.config_to_dict`)
+num_illum_targets  the illumination head's output size
+model, ema         state dicts of the model and of its EMA (None without EMA)
+optimizer          AdamW state; ``scheduler`` timm's scheduler; ``scaler`` GradScaler
+progress           :class:`TrainProgress` as a dict (epoch, step, batch in epoch, ...)
+rng                :func:`paidvit.train.runtime.capture_rng_state` of rank 0
+metrics            the latest validation summaries
+=================  ============================================================
+
+Writes go to a temporary file in the same folder, are fsynced and then renamed over the
+target (``os.replace``): a crash or a full disk during the write leaves the previous
+file intact.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import subprocess
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from .. import __version__
+from ..config import Config, config_from_dict
+from ..errors import UserError
+
+logger = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT = "paidvit-checkpoint"
+CHECKPOINT_VERSION = 1
+"""Bumped whenever a checkpoint of the previous version can no longer be read."""
+
+
+@dataclass
+class TrainProgress:
+    """Where training stands; everything needed to continue at the same batch.
+
+    Attributes:
+        epoch: the current epoch (0-based). batch_in_epoch: batches of it already
+            consumed (skipped steps included). step: optimizer updates done.
+        best_score: the best validation score so far (lower is better), or None.
+        best_step: the step of ``best.pt``. nonfinite_total / nonfinite_in_row: skipped
+            steps because of a non-finite loss or gradient, in all and in a row.
+    """
+
+    epoch: int = 0
+    batch_in_epoch: int = 0
+    step: int = 0
+    best_score: float | None = None
+    best_step: int | None = None
+    nonfinite_total: int = 0
+    nonfinite_in_row: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainProgress:
+        return cls(**data)
+
+
+def git_sha() -> str | None:
+    """The commit of the source tree this package runs from (``+dirty`` if modified), or None."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10
+        )
+        if sha.returncode != 0:
+            return None
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here, capture_output=True, text=True, timeout=10,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
+def atomic_save(obj: Any, path: str | Path) -> None:
+    """``torch.save`` to a temporary file beside ``path``, fsync, then rename over ``path``.
+
+    On any failure the temporary file is removed and the exception re-raised; an existing
+    ``path`` is never left half-written.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    try:
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dir_fd)
+    except OSError:
+        pass
+    finally:
+        os.close(dir_fd)
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read a paidvit checkpoint on the CPU with ``weights_only=True``.
+
+    Raises :class:`UserError` for a missing file, a file that is not a paidvit
+    checkpoint, or one written in an incompatible checkpoint format.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoints" / "last.pt"
+    if not path.is_file():
+        raise UserError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"{path}: not a readable paidvit checkpoint ({first})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise UserError(f"{path}: not a paidvit checkpoint")
+    version = ckpt.get("version")
+    if version != CHECKPOINT_VERSION:
+        raise UserError(
+            f"{path}: checkpoint format {version} written by paidvit "
+            f"{ckpt.get('paidvit_version')}; this paidvit {__version__} reads format "
+            f"{CHECKPOINT_VERSION}"
+        )
+    return ckpt
+
+
+def make_checkpoint(
+    *,
+    cfg_dict: dict[str, Any],
+    num_illum_targets: int,
+    model: nn.Module,
+    ema: nn.Module | None,
+    optimizer: torch.optim.Optimizer | None,
+    scheduler: Any,
+    scaler: torch.amp.GradScaler | None,
+    progress: TrainProgress,
+    rng: dict[str, Any] | None,
+    metrics: dict[str, Any] | None = None,
+    sha: str | None = None,
+) -> dict[str, Any]:
+    """The checkpoint dict (see the module docstring); ``model``/``ema`` are unwrapped modules."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "paidvit_version": __version__,
+        "git_sha": sha,
+        "config": cfg_dict,
+        "num_illum_targets": int(num_illum_targets),
+        "model": model.state_dict(),
+        "ema": None if ema is None else ema.state_dict(),
+        "optimizer": None if optimizer is None else optimizer.state_dict(),
+        "scheduler": None if scheduler is None else scheduler.state_dict(),
+        "scaler": None if scaler is None else scaler.state_dict(),
+        "progress": progress.to_dict(),
+        "rng": rng,
+        "metrics": metrics or {},
+    }
+
+
+def load_model_from_checkpoint(
+    path: str | Path, use_ema: bool = True, device: str | torch.device = "cpu"
+) -> tuple[nn.Module, Config, dict[str, Any]]:
+    """Rebuild the model of a checkpoint in eval mode on ``device``.
+
+    Args:
+        path: a checkpoint file, or a run folder (its ``checkpoints/last.pt``).
+        use_ema: load the EMA weights when the checkpoint has them (the paper evaluates
+            EMA weights), else the raw weights.
+
+    Returns:
+        ``(model, cfg, extra)``; ``extra`` holds ``progress``, ``metrics``,
+        ``paidvit_version``, ``git_sha``, ``num_illum_targets`` and ``weights``
+        (``"ema"`` or ``"model"``).
+    """
+    from ..models import build_model
+
+    ckpt = load_checkpoint(path)
+    cfg = config_from_dict(ckpt["config"])
+    model = build_model(cfg.model, ckpt["num_illum_targets"])
+    weights = "ema" if use_ema and ckpt.get("ema") is not None else "model"
+    model.load_state_dict(ckpt[weights])
+    model.to(device).eval()
+    extra = {key: ckpt.get(key) for key in ("progress", "metrics", "paidvit_version", "git_sha")}
+    extra.update(num_illum_targets=ckpt["num_illum_targets"], weights=weights)
+    return model, cfg, extra

@@ -1,0 +1,159 @@
+"""The trainer's data: checked records, the training loader and the validation loaders.
+
+Rank 0 checks the dataset (:func:`paidvit.data.prepare_records`) and hands the records,
+or the one-line error, to every rank, so that all ranks fail together on a broken
+dataset. With ``data.skip_bad`` the entries left out of every split are listed in one
+file of the run folder (:func:`paidvit.data.write_skipped`). Validation covers
+``data.val_split`` and every ``eval.domains`` split present in the root (lightbox and
+sunlamp when they are there).
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Config
+from ..data import (
+    PoseBatch,
+    PoseDataset,
+    PoseLoader,
+    SampleRecord,
+    SpeedPlusRoot,
+    build_loader,
+    check_dataset,
+    open_speedplus,
+    prepare_records,
+    write_skipped,
+)
+from ..data.speedplus import canonical_split
+from ..errors import UserError
+from ..models import backbone_mean_std
+from .distributed import DistEnv, broadcast_object
+from .sampler import batches_per_epoch
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class ValSplit:
+    """A validation split: its test-mode loader (this rank's shard) and entry numbers.
+
+    ``entries[i]`` is the label-file entry of dataset index ``i``.
+    """
+
+    domain: str
+    loader: PoseLoader
+    entries: np.ndarray
+
+
+@dataclass
+class TrainData:
+    """The training loader, its length in batches per epoch, and the validation splits."""
+
+    train: PoseLoader
+    steps_per_epoch: int
+    val: list[ValSplit]
+
+    def train_batches(self, epoch: int, start_batch: int = 0) -> Iterator[PoseBatch]:
+        """The batches of ``epoch`` from batch ``start_batch`` on (exactly those of a full epoch).
+
+        The first ``start_batch`` batches are loaded and dropped: the order and every
+        sample depend only on ``(seed, epoch, index)``, so the rest is what an
+        uninterrupted run sees.
+        """
+        self.train.set_epoch(epoch)
+        return itertools.islice(iter(self.train), start_batch, None)
+
+
+def validation_splits(cfg: Config, root: SpeedPlusRoot) -> list[str]:
+    """``data.val_split`` first, then each ``eval.domains`` split whose label file exists."""
+    available = set(root.available_splits())
+    val = canonical_split(cfg.data.val_split)
+    if val not in available:
+        raise UserError(f"{root.label_file(val)}: validation labels not found (data.val_split)")
+    extra = [canonical_split(d) for d in cfg.eval.domains]
+    return [val, *dict.fromkeys(d for d in extra if d in available and d != val)]
+
+
+def _write_skipped(root: SpeedPlusRoot, kept: dict[str, list[SampleRecord]], run_dir: Path) -> None:
+    """List every split's skipped entries in one file of ``run_dir`` (when any were skipped)."""
+    read = {split: root.read_split(split) for split in kept}
+    if all(len(kept[s]) == len(recs) + len(bad) for s, (recs, bad) in read.items()):
+        return
+    path = write_skipped(check_dataset(root, list(kept), decode=False), run_dir)
+    logger.warning("skipped dataset entries are listed in %s", path)
+
+
+def _checked_records(
+    cfg: Config, env: DistEnv, run_dir: Path, skip_bad: bool
+) -> tuple[SpeedPlusRoot, dict[str, list[SampleRecord]]]:
+    """Records of the training and validation splits, checked on rank 0, on every rank."""
+    result: tuple[str, object] = ("ok", None)
+    if env.is_main:
+        try:
+            root = open_speedplus(cfg.data.root)
+            splits = [canonical_split(cfg.data.train_split), *validation_splits(cfg, root)]
+            records = {s: prepare_records(root, s, skip_bad=skip_bad) for s in splits}
+            _write_skipped(root, records, run_dir)
+            result = ("ok", records)
+        except UserError as exc:
+            result = ("error", str(exc))
+    status, payload = broadcast_object(env, result)
+    if status == "error":
+        raise UserError(payload)
+    return open_speedplus(cfg.data.root), payload  # type: ignore[return-value]
+
+
+def _dataset(
+    cfg: Config, root: SpeedPlusRoot, records: list[SampleRecord], patch_size: int, train: bool
+) -> PoseDataset:
+    mean, std = backbone_mean_std(cfg.model.backbone)
+    return PoseDataset(
+        records, root.camera, data_cfg=cfg.data, augment_cfg=cfg.augment,
+        img_size=cfg.model.backbone.img_size, patch_size=patch_size, mean=mean, std=std,
+        train=train, seed=cfg.train.seed, rotation_target=cfg.model.rotation_target,
+        depth_ref_m=cfg.model.depth_ref_m,
+    )  # fmt: skip
+
+
+def build_train_data(
+    cfg: Config, env: DistEnv, run_dir: Path, patch_size: int, skip_bad: bool
+) -> TrainData:
+    """Check the dataset and build the loaders of this rank.
+
+    Raises :class:`UserError` (one line, on every rank) for a missing or broken dataset
+    unless ``skip_bad``, and when the training split has less than one global batch.
+    """
+    root, records = _checked_records(cfg, env, run_dir, skip_bad)
+    train_split = canonical_split(cfg.data.train_split)
+    tc, workers = cfg.train, cfg.data.num_workers
+    train_set = _dataset(cfg, root, records.pop(train_split), patch_size, train=True)
+    steps = batches_per_epoch(len(train_set), env.world_size, tc.batch_size)
+    if steps == 0:
+        raise UserError(
+            f"{root.label_file(train_split)}: {len(train_set)} training samples, fewer than one "
+            f"global batch ({env.world_size} × train.batch_size={tc.batch_size})"
+        )
+    train = build_loader(
+        train_set, batch_size=tc.batch_size, shuffle=True, num_workers=workers, seed=tc.seed,
+        world_size=env.world_size, rank=env.rank, drop_last=True,
+    )  # fmt: skip
+    val = []
+    for domain, recs in records.items():
+        dataset = _dataset(cfg, root, recs, patch_size, train=False)
+        loader = build_loader(
+            dataset, batch_size=cfg.eval.batch_size, shuffle=False, num_workers=workers,
+            seed=tc.seed, world_size=env.world_size, rank=env.rank, drop_last=False,
+        )  # fmt: skip
+        val.append(ValSplit(domain, loader, np.asarray([r.entry for r in recs], dtype=np.int64)))
+    logger.info(
+        "data: %d training samples (%d batches/epoch/rank), validation %s",
+        len(train_set), steps, {v.domain: len(v.entries) for v in val},
+    )  # fmt: skip
+    return TrainData(train, steps, val)

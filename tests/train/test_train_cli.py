@@ -1,0 +1,105 @@
+"""``paidvit train``: one-line user errors, the run folder, loading the checkpoint back."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from paidvit.cli import main
+from paidvit.config import load_config
+from paidvit.train.checkpoint import load_checkpoint, load_model_from_checkpoint
+
+from .conftest import REFERENCE_STEPS, TINY_CONFIG, set_args, train_args
+
+
+def _one_line_error(capsys, args: list[str], *needles: str) -> str:
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and err[-1].startswith("paidvit train: error: "), err
+    assert all(n in err[-1] for n in needles), err[-1]
+    assert not any("Traceback" in line for line in err)
+    return err[-1]
+
+
+def test_config_and_data_mistakes_are_one_line_errors(capsys, tmp_path, speedplus_mini):
+    out = str(tmp_path / "run")
+    base = ["train", "--config", str(TINY_CONFIG), "--out", out]
+    _one_line_error(capsys, [*base, "--data", str(tmp_path / "nope")], "nope", "not found")
+    _one_line_error(capsys, [*base, *set_args(["train.epochz=1"])], "train.epochz")
+    _one_line_error(capsys, [*base, "--set", "train.precision=fp16"], "train.precision")
+    _one_line_error(capsys, ["train", "--config", str(TINY_CONFIG)], "--out")
+    _one_line_error(capsys, [*base], "--data")
+    _one_line_error(capsys, ["train", "--resume", str(tmp_path)], "config.yaml")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "other.txt").write_text("x")
+    _one_line_error(capsys, [*base, "--data", str(speedplus_mini)], "not empty", "new --out")
+    (tmp_path / "run" / "checkpoints").mkdir()
+    (tmp_path / "run" / "checkpoints" / "last.pt").write_bytes(b"")
+    _one_line_error(capsys, [*base, "--data", str(speedplus_mini)], "--resume")
+
+
+@pytest.fixture(scope="module")
+def broken_root(speedplus_mini, tmp_path_factory):
+    """speedplus_mini with one training image missing and one label entry malformed."""
+    root = tmp_path_factory.mktemp("broken") / "root"
+    shutil.copytree(speedplus_mini, root)
+    labels = json.loads((root / "synthetic" / "train.json").read_text())
+    (root / "synthetic" / "images" / labels[3]["filename"]).unlink()
+    labels[5]["q_vbs2tango_true"] = [1.0, 0.0]
+    (root / "synthetic" / "train.json").write_text(json.dumps(labels))
+    return root
+
+
+def test_a_broken_dataset_is_refused_unless_skip_bad(capsys, tmp_path, broken_root):
+    args = train_args(broken_root, tmp_path / "run", "--set", "train.max_steps=1")
+    _one_line_error(capsys, args, "train.json", "--skip-bad")
+    assert not (tmp_path / "run" / "checkpoints" / "last.pt").exists()
+    assert main([*args, "--skip-bad"]) == 0
+    skipped = json.loads((tmp_path / "run" / "skipped_samples.json").read_text())
+    entries = sorted(p["entry"] for p in skipped["skipped"])
+    assert entries == [3, 5]
+    ckpt = load_checkpoint(tmp_path / "run")
+    assert ckpt["config"]["data"]["skip_bad"] is True
+
+
+def test_a_run_writes_the_documented_run_folder(reference_run):
+    run = reference_run
+    names = {p.name for p in run.iterdir()}
+    assert {"config.yaml", "run.json", "metrics.jsonl", "tb", "checkpoints"} <= names
+    assert {p.name for p in (run / "checkpoints").iterdir()} == {"last.pt", "best.pt"}
+    info = json.loads((run / "run.json").read_text())
+    assert info["world_size"] == 1 and info["paidvit_version"] and info["command"]
+    assert load_config(run / "config.yaml").model.backbone.img_size == 32
+    records = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    train_steps = [r["step"] for r in records if r["event"] == "train"]
+    assert train_steps == list(range(1, REFERENCE_STEPS + 1))
+    assert all({"loss", "lr", "images_per_s", "loss_rot", "loss_ppc"} <= set(r)
+               for r in records if r["event"] == "train")  # fmt: skip
+    vals = [r for r in records if r["event"] == "val"]
+    assert [(r["step"], r["split"], r["count"]) for r in vals] == [
+        (6, "synthetic/validation", 6), (12, "synthetic/validation", 6)
+    ]  # fmt: skip
+    best_val = min(vals, key=lambda r: r["score_mean"])
+    assert records[-1]["event"] == "end" and records[-1]["best_step"] == best_val["step"]
+    best = load_checkpoint(run / "checkpoints" / "best.pt")
+    assert best["progress"]["step"] == best_val["step"]
+    assert best["progress"]["best_score"] == best_val["score_mean"]
+
+
+def test_load_model_from_checkpoint_gives_the_ema_or_raw_weights(reference_run):
+    model, cfg, extra = load_model_from_checkpoint(reference_run / "checkpoints" / "last.pt")
+    assert extra["weights"] == "ema" and extra["progress"]["step"] == REFERENCE_STEPS
+    assert cfg.model.backbone.img_size == 32 and not model.training
+    ckpt = torch.load(reference_run / "checkpoints" / "last.pt", weights_only=True)
+    for name, tensor in model.state_dict().items():
+        assert torch.equal(tensor, ckpt["ema"][name])
+    raw, _, extra = load_model_from_checkpoint(reference_run, use_ema=False)
+    assert extra["weights"] == "model"
+    assert any(not torch.equal(a, b) for a, b in zip(
+        raw.state_dict().values(), model.state_dict().values(), strict=True))  # fmt: skip
+    with torch.no_grad():
+        out = model(torch.zeros(2, 3, 32, 32))
+    assert out.pose.shape == (2, 9) and torch.isfinite(out.pose).all()
