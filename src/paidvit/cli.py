@@ -20,6 +20,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.config_cli",
     "paidvit.synth.cli",
     "paidvit.eval.cli",
+    "paidvit.inference.cli",
+    "paidvit.export.cli",
 )
 """Modules providing commands, in the order ``paidvit --help`` lists them."""
 

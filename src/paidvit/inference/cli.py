@@ -1,0 +1,114 @@
+"""``paidvit predict IMAGE_OR_FOLDER... --checkpoint CKPT [--camera camera.json]
+[--bbox x1,y1,x2,y2] --out DIR``.
+
+Writes, per image, ``DIR/<stem>.json`` (the :class:`~paidvit.inference.PoseResult`
+fields plus the image path and checkpoint) and ``DIR/<stem>_overlay.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from ..errors import UserError
+
+
+def parse_bbox(text: str) -> tuple[float, float, float, float]:
+    """``"x1,y1,x2,y2"`` → 4 floats; :class:`UserError` otherwise."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise UserError(f"--bbox expects x1,y1,x2,y2 (4 numbers), got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _output_stems(images: list[Path]) -> list[str]:
+    stems = [p.stem for p in images]
+    seen: set[str] = set()
+    for image, stem in zip(images, stems, strict=True):
+        if stem in seen:
+            raise UserError(f"{image}: another input has the same name {stem!r}; "
+                            "predict them into separate --out folders")  # fmt: skip
+        seen.add(stem)
+    return stems
+
+
+def _predict(args: argparse.Namespace) -> int:
+    import cv2
+    from tqdm import tqdm
+
+    from ..data.speedplus import read_camera
+    from .images import list_images, read_image
+    from .overlay import draw_pose_overlay
+    from .predictor import Predictor, resolve_camera
+
+    images = list_images(args.inputs)
+    stems = _output_stems(images)
+    bbox = parse_bbox(args.bbox) if args.bbox is not None else None
+    camera = read_camera(args.camera) if args.camera is not None else None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    predictor = Predictor.from_checkpoint(args.checkpoint, args.device, use_ema=not args.raw)
+    if args.mask_threshold is not None:
+        predictor.mask_threshold = args.mask_threshold
+    for image, stem in tqdm(list(zip(images, stems, strict=True)), desc="predict", unit="img",
+                            disable=len(images) < 2):  # fmt: skip
+        start = time.perf_counter()
+        gray = read_image(image)
+        decode_ms = 1e3 * (time.perf_counter() - start)
+        result = predictor.predict(gray, camera, bbox, name=str(image))
+        timings = result.timings_ms
+        timings["total"] += decode_ms - timings["decode"]
+        timings["decode"] = decode_ms  # file decoding, not only the array conversion
+        record = {"image": str(image), "checkpoint": str(args.checkpoint), **result.to_dict()}
+        (out / f"{stem}.json").write_text(json.dumps(record, indent=2) + "\n")
+        if not args.no_overlay:
+            cam = resolve_camera(camera, result.image_size, str(image))
+            picture = draw_pose_overlay(gray, result.R_cam_obj, result.t_cam_obj,
+                                        cam.K, cam.dist, result.box)  # fmt: skip
+            cv2.imwrite(str(out / f"{stem}_overlay.png"), picture)
+        if len(images) == 1:
+            q, t = result.q_wxyz, result.t_cam_obj
+            print(f"{image}: q_wxyz {q.round(5).tolist()} t_cam_obj_m {t.round(4).tolist()} "
+                  f"(box from {result.box_source})")  # fmt: skip
+    print(f"wrote {len(images)} prediction(s) to {out}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "predict",
+        help="pose from raw images (finds the target with the mask head unless --bbox)",
+        description="Predict the camera-frame pose of the target in each image: one JSON "
+        "(quaternion wxyz, translation in m, σ with NLL, box, timings) and one overlay PNG "
+        "per image.",
+    )
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="IMAGE_OR_FOLDER",
+        help="image files (8/16-bit, grey/RGB) or folders of them",
+    )
+    parser.add_argument("--checkpoint", required=True, help="training checkpoint or run folder")
+    parser.add_argument("--camera", help="camera.json of the images (default: the SPEED+ camera)")
+    parser.add_argument(
+        "--bbox",
+        metavar="x1,y1,x2,y2",
+        help="target box in full-image pixels; skips the localisation pass",
+    )
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+    parser.add_argument("--raw", action="store_true", help="raw weights instead of the EMA")
+    parser.add_argument(
+        "--mask-threshold",
+        type=float,
+        default=None,
+        help="mask probability threshold of the localisation pass (0.5)",
+    )
+    parser.add_argument("--no-overlay", action="store_true", help="skip the overlay PNGs")
+    parser.set_defaults(func=_predict)  # fmt: skip

@@ -1,0 +1,179 @@
+"""Detector-free localisation: the target's box from the model's own mask head.
+
+Pass 1 of the two-pass pipeline. The model sees a square crop of the whole image (side
+``max(W, H)``, centred, zero-filled outside, :func:`whole_image_crop`) resized to its
+input; its mask logits are upsampled bilinearly to the input resolution, thresholded,
+the largest 8-connected component is kept and its box is mapped back to full-image
+pixels through the inverse crop affine (:func:`mask_to_box`). Pass 2 then takes the
+tight test crop around that box (``crop_from_box(box, pad)``) and predicts the pose.
+Variants trained with ``data.wide_crop_prob > 0`` have seen such wide crops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from ..errors import UserError
+from ..geometry import (
+    apply_affine,
+    box_from_points,
+    crop_from_box,
+    crop_to_input_affine,
+    invert_affine,
+)
+from .images import InputSpec, make_inputs
+from .timing import StageTimer
+
+MASK_THRESHOLD = 0.5
+"""Default probability above which a mask pixel counts as target."""
+
+
+def whole_image_box(image_size: tuple[int, int]) -> Tensor:
+    """The box ``(4,)`` float64 of the whole image ``[-0.5, W - 0.5] × [-0.5, H - 0.5]``."""
+    w, h = image_size
+    return torch.tensor([-0.5, -0.5, w - 0.5, h - 0.5], dtype=torch.float64)
+
+
+def whole_image_crop(image_size: tuple[int, int]) -> Tensor:
+    """The pass-1 crop ``(3,)`` float64: the image's centre and side ``max(W, H)``.
+
+    ``image_size`` = (W, H): the square around :func:`whole_image_box` with pad 1, the
+    data pipeline's wide training crop.
+    """
+    return crop_from_box(whole_image_box(image_size), pad=1.0)
+
+
+def _largest_component_box(binary: np.ndarray) -> tuple[float, float, float, float] | None:
+    """Pixel-extent box ``(x1, y1, x2, y2)`` of the largest 8-connected True region, or None."""
+    import cv2
+
+    n, _, stats, _ = cv2.connectedComponentsWithStats(binary.astype(np.uint8), connectivity=8)
+    if n < 2:
+        return None
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x, y, w, h = (int(stats[best, k]) for k in range(4))  # left, top, width, height
+    return x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5  # pixel-centre convention
+
+
+def mask_to_box(
+    mask_logits: Tensor,
+    crop: Tensor,
+    image_size: tuple[int, int] | Sequence[tuple[int, int]],
+    out_size: int,
+    threshold: float = MASK_THRESHOLD,
+) -> tuple[Tensor, Tensor]:
+    """Boxes of the target in full-image pixels from mask logits over crops.
+
+    Args:
+        mask_logits: ``(B, 1, h, w)`` logits over the crop input (any resolution).
+        crop: ``(B, 3)`` the crops the masks cover, full-image pixels.
+        image_size: (W, H), or one per image; boxes are clipped to the image.
+        out_size: the crop input side S; the logits are upsampled to ``S × S`` first.
+        threshold: probability threshold.
+    Returns:
+        ``boxes (B, 4)`` float64 ``(x1, y1, x2, y2)`` (NaN where nothing was found) and
+        ``found (B,)`` bool.
+    """
+    B = mask_logits.shape[0]
+    sizes = [image_size] * B if isinstance(image_size[0], int) else list(image_size)
+    prob = torch.sigmoid(
+        F.interpolate(mask_logits.float(), size=(out_size, out_size), mode="bilinear")
+    )  # (B, 1, S, S)
+    binary = (prob[:, 0] > threshold).cpu().numpy()  # (B, S, S)
+    boxes = torch.full((B, 4), float("nan"), dtype=torch.float64)
+    found = torch.zeros(B, dtype=torch.bool)
+    input_to_image = invert_affine(crop_to_input_affine(crop.to(torch.float64).cpu(), out_size))
+    for b in range(B):
+        box_in = _largest_component_box(binary[b])
+        if box_in is None:
+            continue
+        corners = torch.tensor(box_in, dtype=torch.float64).view(2, 2)  # (2, 2) in input px
+        uv = apply_affine(input_to_image[b], corners)  # (2, 2) full-image px
+        boxes[b] = box_from_points(uv, sizes[b])
+        found[b] = True
+    return boxes, found
+
+
+@dataclass
+class Localization:
+    """Result of :func:`localize` for B images.
+
+    Attributes:
+        boxes: ``(B, 4)`` float64 ``(x1, y1, x2, y2)`` full-image pixels; NaN where not found.
+        found: ``(B,)`` bool, whether the mask had any pixel above the threshold.
+        crops: ``(B, 3)`` float64 the pass-1 crops (whole image).
+    """
+
+    boxes: Tensor
+    found: Tensor
+    crops: Tensor
+
+
+NO_MASK_HEAD = (
+    "this model variant has no mask head (model.mask_head: false), so it cannot find the "
+    "target by itself; give the box with --bbox x1,y1,x2,y2 (Python: bbox=...)"
+)
+
+
+def require_mask_head(model: nn.Module) -> None:
+    """Raise :class:`UserError` when the model cannot localise (no mask head)."""
+    if getattr(model, "mask_head", None) is None:
+        raise UserError(NO_MASK_HEAD)
+
+
+@torch.no_grad()
+def localize(
+    model: nn.Module,
+    images: Sequence[np.ndarray],
+    spec: InputSpec,
+    *,
+    threshold: float = MASK_THRESHOLD,
+    timer: StageTimer | None = None,
+) -> Localization:
+    """Pass 1 for a batch: boxes of the target in B grey images ``(H, W)`` ``[0, 1]``.
+
+    The model (a :class:`~paidvit.models.PaidViT` or anything with its interface, in eval
+    mode) runs once on the whole-image crops with ``with_mask=True``. ``timer`` (optional)
+    records the stages ``pass1`` (crop + forward) and ``mask_to_box``.
+    """
+    require_mask_head(model)
+    device = next(model.parameters()).device
+    timer = timer or StageTimer(device)
+    sizes = [(int(g.shape[1]), int(g.shape[0])) for g in images]
+    crops = torch.stack([whole_image_crop(s) for s in sizes])  # (B, 3)
+    with timer("pass1"):
+        x = make_inputs(images, crops, spec).to(device)
+        out = model(x, with_mask=True, with_aux=False)
+    if out.mask_logits is None:
+        raise UserError(NO_MASK_HEAD)
+    with timer("mask_to_box"):
+        boxes, found = mask_to_box(out.mask_logits, crops, sizes, spec.img_size, threshold)
+    return Localization(boxes=boxes, found=found, crops=crops)
+
+
+class MaskBoxSource:
+    """A box source for ``paidvit evaluate`` (:class:`paidvit.eval.runner.BoxSource`).
+
+    Boxes from :func:`localize`; where the mask finds nothing, the whole image (so the
+    pose is still predicted, and the box IoU records the miss). ``missed`` counts those.
+    """
+
+    name = "predicted (mask, two-pass)"
+
+    def __init__(self, model: nn.Module, spec: InputSpec, threshold: float = MASK_THRESHOLD):
+        require_mask_head(model)
+        self.model, self.spec, self.threshold = model, spec, threshold
+        self.missed = 0
+
+    def boxes(self, records: Sequence[object], images: Sequence[np.ndarray]) -> Tensor:
+        """Boxes ``(B, 4)`` float64 for B grey images (``records`` are not used)."""
+        loc = localize(self.model, images, self.spec, threshold=self.threshold)
+        whole = torch.stack([whole_image_box((g.shape[1], g.shape[0])) for g in images])
+        self.missed += int((~loc.found).sum())
+        return torch.where(loc.found[:, None], loc.boxes, whole)

@@ -1,0 +1,122 @@
+"""``paidvit predict``: outputs, folders, and one-line messages for user mistakes."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from paidvit.cli import main
+
+W, H = 1920, 1200
+
+
+@pytest.fixture(scope="module")
+def images(tmp_path_factory):
+    """A folder with an 8-bit grey PNG and a 16-bit RGB PNG of the same scene."""
+    folder = tmp_path_factory.mktemp("images")
+    gray = np.zeros((H, W), np.uint8)
+    gray[400:700, 800:1150] = 180
+    cv2.imwrite(str(folder / "a.png"), gray)
+    cv2.imwrite(str(folder / "b.png"), np.repeat((gray.astype(np.uint16) * 257)[..., None], 3, 2))
+    return folder
+
+
+def _run(capsys, *argv) -> tuple[int, str, str]:
+    code = main(["predict", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_one_image_with_a_box(tiny_ckpt, images, tmp_path, capsys):
+    code, out, _ = _run(capsys, images / "a.png", "--checkpoint", tiny_ckpt,
+                        "--bbox", "800,400,1150,700", "--out", tmp_path)  # fmt: skip
+    assert code == 0 and "q_wxyz" in out
+    record = json.loads((tmp_path / "a.json").read_text())
+    assert record["box_source"] == "user" and record["box"] == [800, 400, 1150, 700]
+    assert len(record["q_wxyz"]) == 4 and len(record["t_cam_obj_m"]) == 3
+    assert set(record["sigma"]) == {"Ux", "Uy", "Uz", *(f"r6d_{i}" for i in range(6))}
+    assert {"decode", "pass2", "recovery", "total"} <= set(record["timings_ms"])
+    overlay = cv2.imread(str(tmp_path / "a_overlay.png"))
+    assert overlay.shape == (H, W, 3)
+    # Something was drawn in colour on the grey picture.
+    assert (overlay[..., 0] != overlay[..., 2]).sum() > 1000
+
+
+def test_a_folder_without_a_box(tiny_ckpt, images, tmp_path, capsys):
+    code, out, err = _run(capsys, images, "--checkpoint", tiny_ckpt, "--out", tmp_path,
+                          "--no-overlay")  # fmt: skip
+    assert code == 0 and "wrote 2 prediction(s)" in out
+    a, b = (json.loads((tmp_path / f"{n}.json").read_text()) for n in "ab")
+    assert a["box_source"] == b["box_source"] == "mask"
+    assert {"pass1", "mask_to_box"} <= set(a["timings_ms"])
+    np.testing.assert_allclose(a["t_cam_obj_m"], b["t_cam_obj_m"], rtol=1e-6)  # 8 vs 16 bit
+    assert not list(tmp_path.glob("*.png"))
+
+
+def _other_version(tiny_ckpt, tmp_path):
+    ckpt = torch.load(tiny_ckpt, weights_only=True)
+    ckpt.update(version=99, paidvit_version="9.0.0")
+    path = tmp_path / "future.pt"
+    torch.save(ckpt, path)
+    return path
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("unreadable", "junk.jpg: cannot decode"),
+        ("missing_image", "nope.png: no such file"),
+        ("missing_camera", "camera.json: file not found"),
+        ("box_outside", "outside the 1920x1200 image"),
+        ("bad_box", "--bbox expects x1,y1,x2,y2"),
+        ("other_version", "checkpoint format 99 written by paidvit 9.0.0"),
+        ("not_a_checkpoint", "x.pt: not a paidvit checkpoint"),
+        ("wrong_size", "320x200 but the default SPEED\\+ camera"),
+        ("no_mask_head", "no mask head.*--bbox"),
+    ],
+)
+def test_user_mistakes_give_one_line(case, message, tiny_ckpt, g0_ckpt, images, tmp_path,
+                                     capsys):  # fmt: skip
+    image, ckpt, extra = images / "a.png", tiny_ckpt, []
+    if case == "unreadable":
+        image = tmp_path / "junk.jpg"
+        image.write_bytes(b"\xff\xd8 not really a jpeg")
+    elif case == "missing_image":
+        image = tmp_path / "nope.png"
+    elif case == "missing_camera":
+        extra = ["--camera", tmp_path / "camera.json"]
+    elif case == "box_outside":
+        extra = ["--bbox", "1800,100,2100,400"]
+    elif case == "bad_box":
+        extra = ["--bbox", "1,2,3"]
+    elif case == "other_version":
+        ckpt = _other_version(tiny_ckpt, tmp_path)
+    elif case == "not_a_checkpoint":
+        ckpt = tmp_path / "x.pt"
+        torch.save({"state_dict": {}}, ckpt)
+    elif case == "wrong_size":
+        image = tmp_path / "small.png"
+        cv2.imwrite(str(image), np.zeros((200, 320), np.uint8))
+    elif case == "no_mask_head":
+        ckpt = g0_ckpt
+    code, _, err = _run(capsys, image, "--checkpoint", ckpt, "--out", tmp_path / "out", *extra)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("paidvit predict: error: "), err
+    assert re.search(message, lines[0]), lines[0]
+
+
+def test_a_synthetic_speedplus_folder_with_its_camera(tiny_ckpt, speedplus_mini, tmp_path, capsys):
+    folder = speedplus_mini / "lightbox" / "images"
+    code, out, _ = _run(capsys, folder, "--checkpoint", tiny_ckpt, "--out", tmp_path,
+                        "--camera", speedplus_mini / "camera.json")  # fmt: skip
+    n = len(list(folder.glob("*.jpg")))
+    assert code == 0 and f"wrote {n} prediction(s)" in out
+    records = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*.json"))]
+    assert len(records) == n and all(r["image_size"] == [320, 200] for r in records)
+    assert len(list(tmp_path.glob("*_overlay.png"))) == n
