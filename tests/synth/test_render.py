@@ -117,3 +117,20 @@ def test_missing_egl_is_one_clear_user_error(monkeypatch):
 def test_unknown_domain_is_a_user_error():
     with pytest.raises(UserError, match="unknown synthetic domain"):
         TangoRenderer((160, 100), domain="moonlight")
+
+
+def test_remapping_only_around_the_spacecraft_changes_nothing():
+    renderer = TangoRenderer((320, 200), domain="sunlamp")
+    sampler = UniformPoseSampler(distance_m=(2.0, 10.0))
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        R, t = sampler.sample(rng, renderer.camera)
+        out = renderer.render_detailed(R, t, rng)
+        pixels = renderer._scene.draw(R, t, out.lighting)
+        full = renderer.distort(pixels)
+        rows, cols = renderer.spacecraft_roi(R, t)
+        assert (
+            full[rows, cols].any()
+            and (rows.stop - rows.start) * (cols.stop - cols.start) < full[..., 0].size
+        )
+        np.testing.assert_array_equal(renderer.distort(pixels, (rows, cols)), full)

@@ -26,24 +26,55 @@ Public API:
   (defined in :mod:`paidvit.synth.stats`).
 
 Command line: ``paidvit synth OUT ...`` and ``paidvit synth sheet ROOT`` (see
-:mod:`paidvit.synth.cli`).
+:mod:`paidvit.synth.cli`). Names are imported lazily, so ``paidvit --help`` does not pay
+for torch.
 """
 
-from .camera import CameraModel, DistortionRemap, distortion_remap, speedplus_camera
-from .dataset import SPLIT_DOMAINS, SynthSummary, generate_dataset, image_rngs
-from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
-from .gl_scene import gl_context
-from .poses import CorridorPoseSampler, PoseSampler, UniformPoseSampler, keypoints_inside
-from .renderer import Rendered, TangoRenderer
-from .sheet import draw_contact_sheet
-from .stats import DomainStats, ImageCounts, image_counts
-from .tango import TangoMesh, build_tango_mesh
+# ruff: noqa: F401  (the TYPE_CHECKING imports are the static view of __all__)
+from __future__ import annotations
 
-__all__ = [
-    "DOMAIN_NAMES", "SPLIT_DOMAINS", "CameraModel", "CorridorPoseSampler", "DistortionRemap",
-    "DomainStats", "ImageCounts", "Lighting", "PoseSampler", "Rendered", "SensorEffects",
-    "SynthSummary",
-    "TangoMesh", "TangoRenderer", "UniformPoseSampler", "build_tango_mesh", "distortion_remap",
-    "draw_contact_sheet", "generate_dataset", "gl_context", "image_counts", "image_rngs",
-    "keypoints_inside", "sample_domain", "speedplus_camera",
-]  # fmt: skip
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_exports
+
+_EXPORTS: dict[str, str] = {
+    "CameraModel": "camera",
+    "DistortionRemap": "camera",
+    "distortion_remap": "camera",
+    "speedplus_camera": "camera",
+    "SPLIT_DOMAINS": "dataset",
+    "SynthSummary": "dataset",
+    "generate_dataset": "dataset",
+    "image_rngs": "dataset",
+    "DOMAIN_NAMES": "domains",
+    "Lighting": "domains",
+    "SensorEffects": "domains",
+    "sample_domain": "domains",
+    "gl_context": "gl_scene",
+    "CorridorPoseSampler": "poses",
+    "PoseSampler": "poses",
+    "UniformPoseSampler": "poses",
+    "keypoints_inside": "poses",
+    "Rendered": "renderer",
+    "TangoRenderer": "renderer",
+    "draw_contact_sheet": "sheet",
+    "DomainStats": "stats",
+    "ImageCounts": "stats",
+    "image_counts": "stats",
+    "TangoMesh": "tango",
+    "build_tango_mesh": "tango",
+}
+__all__ = sorted(_EXPORTS)
+
+if TYPE_CHECKING:  # static names for IDEs and type checkers
+    from .camera import CameraModel, DistortionRemap, distortion_remap, speedplus_camera
+    from .dataset import SPLIT_DOMAINS, SynthSummary, generate_dataset, image_rngs
+    from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
+    from .gl_scene import gl_context
+    from .poses import CorridorPoseSampler, PoseSampler, UniformPoseSampler, keypoints_inside
+    from .renderer import Rendered, TangoRenderer
+    from .sheet import draw_contact_sheet
+    from .stats import DomainStats, ImageCounts, image_counts
+    from .tango import TangoMesh, build_tango_mesh
+
+__getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -16,14 +16,13 @@ root, real or synthetic. (To generate into a folder literally named ``sheet``, w
 from __future__ import annotations
 
 import argparse
-import os
 import re
 
 from ..errors import UserError
 
 DEFAULT_COUNTS = {"train": 240, "val": 60, "lightbox": 60, "sunlamp": 60}
 DEFAULT_SIZE = "640x400"
-DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
+DEFAULT_WORKERS = 1
 SHEET_SAMPLES = 4
 
 

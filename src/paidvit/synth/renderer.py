@@ -24,7 +24,11 @@ from .camera import CameraModel, speedplus_camera
 from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
 from .gl_scene import gl_scene
 from .sensor import apply_sensor
+from .tango import build_tango_mesh
 
+ROI_MARGIN_PX = 6
+"""Margin of :meth:`TangoRenderer.spacecraft_roi` around the projected vertices: widened
+rods (≤ 1 px), bilinear footprint (1 px) and the bulge of distorted edges, with slack."""
 MASK_THRESHOLD = 64
 """A pixel is in the mask when its bilinear spacecraft coverage reaches 64/255 *(choice)*:
 a little conservative, so sharp corners and far antenna tips stay within ~1.5 px of the
@@ -72,6 +76,7 @@ class TangoRenderer:
         self.camera = camera or speedplus_camera(size or SPEEDPLUS_IMAGE_SIZE)
         self.domain = domain
         self._scene = gl_scene(self.camera)
+        self._vertices = np.unique(build_tango_mesh().positions.astype(np.float64), axis=0)
         self.timings: dict[str, float] = defaultdict(float)
 
     def render(
@@ -107,14 +112,11 @@ class TangoRenderer:
         import cv2
 
         t0 = time.perf_counter()
-        R = np.asarray(R_cam_obj, np.float64)
-        pixels = self._scene.draw(R, np.asarray(t_cam_obj, np.float64), lighting)
+        R, t = np.asarray(R_cam_obj, np.float64), np.asarray(t_cam_obj, np.float64)
+        pixels = self._scene.draw(R, t, lighting)
         t1 = time.perf_counter()
-        remap = self._scene.remap
-        distorted = cv2.remap(
-            pixels, remap.map1, remap.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
-        )
-        radiance, overexposed, coverage, unlit = cv2.split(distorted)
+        roi = None if lighting.earth is not None else self.spacecraft_roi(R, t)
+        radiance, overexposed, coverage, unlit = cv2.split(self.distort(pixels, roi))
         t2 = time.perf_counter()
         _, mask = cv2.threshold(coverage, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)
         image = apply_sensor(radiance, overexposed, sensor, rng)
@@ -123,6 +125,37 @@ class TangoRenderer:
         self.timings["remap"] += t2 - t1
         self.timings["post"] += t3 - t2
         return Rendered(image, mask, unlit, lighting, sensor)
+
+    def spacecraft_roi(self, R_cam_obj: np.ndarray, t_cam_obj: np.ndarray) -> tuple[slice, slice]:
+        """Output rows and columns that can see the spacecraft (its vertices' box + margin).
+
+        On a black background every other output pixel samples only zeros, so remapping
+        this region alone gives exactly the same image.
+        """
+        uv = self.camera.project(self._vertices @ R_cam_obj.T + t_cam_obj)  # (V, 2)
+        lo = np.floor(uv.min(axis=0)).astype(int) - ROI_MARGIN_PX
+        hi = np.ceil(uv.max(axis=0)).astype(int) + ROI_MARGIN_PX + 1
+        x0, y0 = np.maximum(lo, 0)
+        x1, y1 = np.minimum(hi, self.camera.size)
+        return slice(min(y0, y1), y1), slice(min(x0, x1), x1)
+
+    def distort(self, pixels: np.ndarray, roi: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Remap the pinhole frame ``(H_r, W_r, C)`` to the distorted image ``(H, W, C)``.
+
+        With ``roi`` only those output pixels are resampled and the rest are 0.
+        """
+        import cv2
+
+        m = self._scene.remap
+        if roi is None:
+            return cv2.remap(
+                pixels, m.map1, m.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+            )
+        out = np.zeros((self.camera.height, self.camera.width, pixels.shape[2]), np.uint8)
+        if out[roi].size:
+            out[roi] = cv2.remap(pixels, m.map1[roi], m.map2[roi], cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_CONSTANT)  # fmt: skip
+        return out
 
 
 def configure_worker_threads() -> None:

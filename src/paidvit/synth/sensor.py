@@ -42,13 +42,13 @@ def _add_noise(image: np.ndarray, sigma: float, rng: np.random.Generator) -> np.
 
     h, w = image.shape
     oy, ox = (int(x) for x in rng.integers(0, NOISE_MARGIN_PX, 2))
-    noise = np.ascontiguousarray(_noise_field((h, w))[oy : oy + h, ox : ox + w])
-    noisy = cv2.scaleAdd(noise, float(sigma), image.astype(np.float32))
-    return cv2.convertScaleAbs(cv2.max(noisy, 0.0))
+    noise = _noise_field((h, w))[oy : oy + h, ox : ox + w]
+    return cv2.addWeighted(image, 1.0, noise, float(sigma), 0.0, dtype=cv2.CV_8U)
 
 
-def _glare_kernel(length_px: float, angle_deg: float) -> np.ndarray:
-    """A normalised two-streak (cross) kernel with exponential fall-off."""
+@lru_cache(maxsize=256)
+def _glare_kernel(length_px: float, angle_deg: int) -> np.ndarray:
+    """A normalised two-streak (cross) kernel with exponential fall-off (cached)."""
     half = max(2, int(np.ceil(3 * length_px)))
     yy, xx = np.mgrid[-half : half + 1, -half : half + 1].astype(np.float32)
     kernel = np.zeros_like(xx)
@@ -70,7 +70,8 @@ def _halo(overexposed: np.ndarray, effects: SensorEffects) -> np.ndarray:
     sigma = BLOOM_SIGMA_FRAC * small_size[0]
     spread = effects.bloom * cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
     if effects.glare > 0:
-        kernel = _glare_kernel(GLARE_LENGTH_FRAC * small_size[0], effects.glare_angle_deg)
+        length = round(GLARE_LENGTH_FRAC * small_size[0], 1)
+        kernel = _glare_kernel(length, round(effects.glare_angle_deg) % 180)  # whole degrees
         spread += effects.glare * cv2.filter2D(small, -1, kernel) * 4.0
     return cv2.resize(spread, (w, h), interpolation=cv2.INTER_LINEAR)
 
@@ -94,7 +95,7 @@ def apply_sensor(
     image = radiance
     if effects.bloom > 0 or effects.glare > 0:
         halo = _halo(overexposed, effects)
-        image = cv2.convertScaleAbs(cv2.add(image.astype(np.float32), halo))  # ≥ 0: no abs
+        image = cv2.addWeighted(image, 1.0, halo, 1.0, 0.0, dtype=cv2.CV_8U)
     if effects.gain != 1.0 or effects.black_level != 0.0:
         image = cv2.convertScaleAbs(image, alpha=effects.gain, beta=effects.black_level)
     if effects.blur_sigma_px > 0:
