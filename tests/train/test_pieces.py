@@ -1,4 +1,4 @@
-"""Sampler, fault counters, stop signals, run-folder logs and the world-of-one collectives."""
+"""Fault counters, stop signals, run-folder logs and the world-of-one collectives."""
 
 from __future__ import annotations
 
@@ -20,25 +20,6 @@ from paidvit.train.distributed import (
 )
 from paidvit.train.faults import NonFiniteGuard, StopRequest, TrainingDiverged
 from paidvit.train.run_dir import MetricsLog, RunDir, write_run_info
-from paidvit.train.sampler import ResumableSampler, batches_per_epoch, shard_indices
-
-
-def test_sampler_skip_gives_the_rest_of_the_same_epoch():
-    data = range(23)
-    full = list(ResumableSampler(data, world_size=2, rank=1, seed=7, batch_size=3))
-    resumed = ResumableSampler(data, world_size=2, rank=1, seed=7, batch_size=3)
-    resumed.skip(2)
-    assert len(resumed) == len(full) - 6
-    assert list(resumed) == full[6:]
-    assert list(resumed) == full, "skipping applies to one iteration only"
-    other = ResumableSampler(data, world_size=2, rank=0, seed=7, batch_size=3)
-    assert not set(other) & set(full), "ranks take disjoint shards"
-    other.set_epoch(1)
-    assert list(other) != list(ResumableSampler(data, 2, 0, seed=7, batch_size=3))
-    assert batches_per_epoch(23, 2, 3) == 3
-    assert sorted(shard_indices(10, 3, 0) + shard_indices(10, 3, 1) + shard_indices(10, 3, 2)) == [
-        *range(10)
-    ]
 
 
 def test_nonfinite_guard_counts_and_stops_after_too_many_in_a_row():

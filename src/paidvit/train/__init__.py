@@ -11,15 +11,13 @@ Modules: :mod:`~paidvit.train.loop` (``train``), :mod:`~paidvit.train.trainer` (
 loop), :mod:`~paidvit.train.optim` (AdamW groups, LR rule, schedule, EMA),
 :mod:`~paidvit.train.checkpoint`, :mod:`~paidvit.train.distributed`,
 :mod:`~paidvit.train.validate`, :mod:`~paidvit.train.faults`,
-:mod:`~paidvit.train.run_dir`, :mod:`~paidvit.train.runtime`,
-:mod:`~paidvit.train.sampler`, :mod:`~paidvit.train.data_setup`,
+:mod:`~paidvit.train.run_dir`, :mod:`~paidvit.train.runtime`, :mod:`~paidvit.train.data_setup`,
 :mod:`~paidvit.train.progress`, :mod:`~paidvit.train.cli` (``paidvit train``).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ..lazy import lazy_exports
 
 _EXPORTS: dict[str, str] = {
     "train": "loop",
@@ -34,9 +32,4 @@ _EXPORTS: dict[str, str] = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)

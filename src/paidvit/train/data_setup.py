@@ -35,7 +35,6 @@ from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..models import backbone_mean_std
 from .distributed import DistEnv, broadcast_object
-from .sampler import batches_per_epoch
 
 logger = logging.getLogger(__name__)
 
@@ -69,6 +68,12 @@ class TrainData:
         """
         self.train.set_epoch(epoch)
         return itertools.islice(iter(self.train), start_batch, None)
+
+
+def batches_per_epoch(num_samples: int, world_size: int, batch_size: int) -> int:
+    """Full per-rank batches of one epoch (shards of ``num_samples // world_size``, the last
+    partial batch dropped)."""
+    return (num_samples // world_size) // batch_size
 
 
 def validation_splits(cfg: Config, root: SpeedPlusRoot) -> list[str]:

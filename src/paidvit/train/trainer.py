@@ -91,6 +91,9 @@ class Trainer:
         self.progress = TrainProgress()
         self.metrics: dict[str, Any] = {}
         self._last_ckpt_step: int | None = None
+        self.log = MetricsLog(run, enabled=False)  # the real one comes with fit()
+        self.stop: StopRequest | None = None
+        self.stopping = False
 
     def _wrap(self, model: nn.Module) -> nn.Module:
         """DDP and optionally ``torch.compile``.
@@ -181,7 +184,7 @@ class Trainer:
         names = sorted(out.terms)
         local = torch.stack([
             out.total.detach().float(), (~torch.isfinite(grad_norm)).float(),
-            torch.tensor(float(self.stop.requested is not None), device=grad_norm.device),
+            torch.tensor(float(self._stop_requested()), device=grad_norm.device),
             *(out.terms[n].float() for n in names),
         ])  # fmt: skip
         summed = all_reduce_sum(self.env, local).tolist()  # on the device: NCCL needs it
@@ -197,6 +200,9 @@ class Trainer:
             self.optimizer.zero_grad(set_to_none=True)
         mean_terms = {n: v / self.env.world_size for n, v in zip(names, terms, strict=True)}
         return finite, loss, mean_terms, summed[2] > 0
+
+    def _stop_requested(self) -> bool:
+        return self.stop is not None and self.stop.requested is not None
 
     # --- validation ----------------------------------------------------------------------
 

@@ -1,15 +1,22 @@
-"""NaN injection: a non-finite step makes no update and is counted; too many in a row stop
-training with a one-line message, the last good checkpoint intact."""
+"""Faults during training.
+
+NaN injection: a non-finite step makes no update and is counted; too many in a row stop
+training with a one-line message, the last good checkpoint intact. Failed checkpoint
+writes leave the previous file. SIGTERM: a checkpoint at the next step, exit status 75.
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 
 import torch
 
 from paidvit.cli import main
 from paidvit.losses import PaidVitObjective
 from paidvit.train.checkpoint import load_checkpoint
+from paidvit.train.cli import EXIT_REQUEUE
 
 from .conftest import train_args
 
@@ -65,3 +72,49 @@ def test_too_many_in_a_row_stop_with_the_last_good_checkpoint(
     assert ckpt["progress"]["step"] == 2 and ckpt["progress"]["nonfinite_total"] == 0
     assert all(torch.isfinite(t).all() for t in ckpt["model"].values() if t.is_floating_point())
     assert len(_events(run, "nonfinite")) == 3
+
+
+def test_failed_checkpoint_writes_keep_the_previous_file_and_training_goes_on(
+    monkeypatch, tmp_path, speedplus_mini
+):
+    real_save, calls = torch.save, {"n": 0}
+
+    def save(obj, f, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] > 1:  # the step-2 checkpoint is written, every later write fails
+            f.write(b"partial")
+            raise OSError(28, "No space left on device")
+        return real_save(obj, f, *args, **kwargs)
+
+    monkeypatch.setattr(torch, "save", save)
+    run = tmp_path / "run"
+    assert main(train_args(speedplus_mini, run, "--set", "train.epochs=1")) == 0
+    monkeypatch.setattr(torch, "save", real_save)
+    assert load_checkpoint(run)["progress"]["step"] == 2
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["last.pt"]
+    failed = _events(run, "checkpoint_failed")
+    assert [r["step"] for r in failed] == [4, 6, 6, 6]  # step 4, epoch end, last + best
+    assert all("No space left" in r["error"] for r in failed)
+
+
+def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(
+    monkeypatch, tmp_path, speedplus_mini
+):
+    original = PaidVitObjective.__call__
+    calls = {"n": 0}
+
+    def call(self, model, batch):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)  # as a scheduler would, mid-step
+        return original(self, model, batch)
+
+    monkeypatch.setattr(PaidVitObjective, "__call__", call)
+    run = tmp_path / "run"
+    assert main(train_args(speedplus_mini, run, "--set", "train.epochs=1")) == EXIT_REQUEUE
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, "handler restored"
+    progress = load_checkpoint(run)["progress"]
+    assert (progress["step"], progress["batch_in_epoch"]) == (3, 3)
+    assert _events(run, "end")[0]["interrupted"] is True
+    assert main(["train", "--resume", str(run)]) == 0
+    assert load_checkpoint(run)["progress"]["step"] == 6
