@@ -89,3 +89,27 @@ def test_user_mistakes_are_one_line_and_exit_2(
     assert main([a.format(**fill) for a in argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and err[0].startswith(f"paidvit {argv[0]}: error:")
+
+
+def test_mask_boxes_record_the_localisation(tiny_checkpoint, speedplus_mini, tmp_path):
+    argv = ["evaluate", "--checkpoint", str(tiny_checkpoint), "--data", str(speedplus_mini),
+            "--domains", "sunlamp", "--boxes", "mask", "--no-report", "--no-progress",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 0
+    table = read_table(tmp_path / "metrics.json")
+    assert table["meta"]["box_source"].startswith("predicted (mask")
+    iou = table["domains"]["sunlamp"]["box_iou"]
+    assert 0.0 <= iou["median"] <= 1.0 and 0.0 <= iou["mean"] <= 1.0
+    (pred,) = read_predictions_csv(tmp_path / "predictions.csv")
+    assert pred.box_iou is not None and len(pred.box_iou) == 6
+
+
+def test_report_command_rebuilds_from_the_recorded_checkpoint_and_data(evaluation, tmp_path):
+    argv = ["report", "--eval", str(evaluation), "--out", str(tmp_path), "--no-gradcam",
+            "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    html = (tmp_path / "index.html").read_text(encoding="utf-8")
+    assert read_table(evaluation / "metrics.json")["meta"]["checkpoint"] in html
+    assert 'src="figures/lightbox_worst_maps.png"' in html
+    overlays = sorted(p.name for p in (tmp_path / "figures").glob("*_overlay.png"))
+    assert len(overlays) == 9 and "lightbox_worst_overlay.png" in overlays

@@ -18,8 +18,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..config_cli import add_set_argument
+
+if TYPE_CHECKING:
+    from .evaluation import EvalOptions
 
 DEFAULT_HIL = ("lightbox", "sunlamp")
 
@@ -44,7 +48,11 @@ def _add_model_options(p: argparse.ArgumentParser, required: bool = True) -> Non
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def _options(args: argparse.Namespace, domains=None, report: bool = False):
+def _options(
+    args: argparse.Namespace, domains: list[str] | None = None, report: bool = False,
+    boxes: str = "truth",
+) -> EvalOptions:  # fmt: skip
+    """The evaluation options of a command's arguments."""
     from .evaluation import EvalOptions
 
     return EvalOptions(
@@ -56,10 +64,11 @@ def _options(args: argparse.Namespace, domains=None, report: bool = False):
         report=report,
         gradcam=not getattr(args, "no_gradcam", False),
         progress=not args.no_progress,
+        boxes=boxes,
     )
 
 
-def _print_paths(paths) -> None:
+def _print_paths(paths: list[Path]) -> None:
     print("wrote:")
     for path in paths:
         print(f"  {path}")
@@ -69,7 +78,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from .evaluation import evaluate_checkpoint
     from .tables import to_markdown
 
-    options = _options(args, args.domains, report=not args.no_report)
+    options = _options(args, args.domains, report=not args.no_report, boxes=args.boxes)
     result = evaluate_checkpoint(args.checkpoint, args.data, args.out, options)
     print(to_markdown(result.table), end="")
     _print_paths(result.paths)
@@ -175,6 +184,13 @@ def _register_evaluate(subparsers: argparse._SubParsersAction) -> None:
         help="validation, lightbox, sunlamp (default: those of eval.domains that exist)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--boxes",
+        default="truth",
+        choices=("truth", "mask"),
+        help="crop around the ground-truth box (default) or the box the model's mask head "
+        "finds on the whole image (detector-free two-pass localisation; adds box IoU)",
+    )
     p.add_argument("--no-report", action="store_true", help="skip the HTML report")
     p.add_argument("--no-gradcam", action="store_true", help="report without Grad-CAM maps")
     p.set_defaults(func=_evaluate)

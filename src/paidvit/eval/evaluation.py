@@ -40,7 +40,10 @@ class EvalOptions:
     report: bool = True
     gradcam: bool = True
     progress: bool = True
+    boxes: str = "truth"
+    """``truth`` (ground-truth boxes) or ``mask`` (the model's own two-pass localisation)."""
     box_source: BoxSource | None = None
+    """Any other box source (wins over ``boxes``)."""
 
 
 @dataclass
@@ -84,6 +87,20 @@ def checkpoint_file(path: str | Path) -> Path:
     return path / "checkpoints" / "last.pt" if path.is_dir() else path
 
 
+BOX_CHOICES: tuple[str, ...] = ("truth", "mask")
+
+
+def make_box_source(model: PaidViT, cfg: Config, options: EvalOptions) -> BoxSource | None:
+    """``options.box_source``, the mask-head localiser for ``boxes="mask"``, or None (truth)."""
+    if options.box_source is not None or options.boxes == "truth":
+        return options.box_source
+    if options.boxes != "mask":
+        raise UserError(f"--boxes must be one of {list(BOX_CHOICES)}, got {options.boxes!r}")
+    from ..inference import InputSpec, MaskBoxSource
+
+    return MaskBoxSource(model, InputSpec.from_model_config(cfg.model))
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path, data_root: str | Path, out_dir: str | Path, options: EvalOptions
 ) -> Evaluation:
@@ -99,6 +116,7 @@ def evaluate_checkpoint(
     use_ema = True if options.use_ema is None else options.use_ema
     model, cfg, extra = load_model_from_checkpoint(ckpt_path, use_ema=use_ema, device=device)
     domains = resolve_domains(root, options.domains, cfg.eval.domains)
+    box_source = make_box_source(model, cfg, options)
     settings = EvalSettings(
         device=device,
         batch_size=options.batch_size or cfg.eval.batch_size,
@@ -106,9 +124,7 @@ def evaluate_checkpoint(
         progress=options.progress,
     )
     start = time.perf_counter()
-    predictions = [
-        predict_domain(model, cfg, root, d, settings, options.box_source) for d in domains
-    ]
+    predictions = [predict_domain(model, cfg, root, d, settings, box_source) for d in domains]
     meta = {
         "checkpoint": str(ckpt_path),
         "checkpoint_id": checkpoint_identity(ckpt_path),
@@ -118,7 +134,7 @@ def evaluate_checkpoint(
         "backbone": cfg.model.backbone.name,
         "img_size": cfg.model.backbone.img_size,
         "nll": cfg.model.nll,
-        "box_source": options.box_source.name if options.box_source else "ground truth",
+        "box_source": box_source.name if box_source else "ground truth",
         "paidvit_version": extra.get("paidvit_version"),
         "git_sha": extra.get("git_sha"),
         "device": str(device),
