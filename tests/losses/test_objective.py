@@ -22,7 +22,7 @@ class LookupModel(nn.Module):
         self.offset = nn.Parameter(torch.zeros(9))
         self.calls: list[int] = []
 
-    def forward(self, image, with_mask=None, with_aux=None):
+    def forward(self, image, with_mask=None, with_aux=None, aux_count=None):
         self.calls.append(image.shape[0])
         ids = image[:, 0, 0, 0].round().long().tolist()
         pose = torch.stack([self.table[i] for i in ids]) + self.offset

@@ -3,8 +3,9 @@
 :class:`PaidVitObjective` runs the model on the views a :class:`~paidvit.data.PoseBatch`
 carries — in **one** forward pass over the concatenated images (exactly equivalent to
 separate passes: nothing in the model mixes samples, and a single forward per step keeps
-DDP simple) — recovers the poses with :func:`paidvit.models.output_to_pose` and returns
-the weighted total and every term by name. A term with weight 0 is not computed.
+DDP simple; the mask and auxiliary heads run on the plain view only) — recovers the
+poses with :func:`paidvit.models.output_to_pose` and returns the weighted total and
+every term by name. A term with weight 0 is not computed.
 
 * plain view: L_rot, L_trans, L_mid (Smooth-L1, or NLL when the model predicts
   log-variances), L_mask, L_illum, L_orth;
@@ -50,10 +51,9 @@ class LossOutput:
     output: PaidVitOutput
 
 
-def _slice_output(out: PaidVitOutput, start: int, stop: int) -> PaidVitOutput:
-    """The samples ``start:stop`` of every batched field of an output."""
-    fields = {k: (None if v is None else v[start:stop]) for k, v in vars(out).items()}
-    return PaidVitOutput(**fields)
+def _first(out: PaidVitOutput, n: int) -> PaidVitOutput:
+    """The first ``n`` samples of every field of an output."""
+    return PaidVitOutput(**{k: (None if v is None else v[:n]) for k, v in vars(out).items()})
 
 
 def _required(value: Tensor | None, term: str, what: str) -> Tensor:
@@ -100,8 +100,9 @@ class PaidVitObjective:
             torch.cat(images) if len(images) > 1 else plain.image,
             with_mask=self._on("mask"),
             with_aux=self._on("illum") or self._on("orth"),
+            aux_count=B,
         )
-        out = _slice_output(out_all, 0, B) if len(images) > 1 else out_all
+        out = _first(out_all, B) if len(images) > 1 else out_all
         R, t = self._recover(out.pose, plain, B)
         terms = self._plain_terms(out, plain, R, t)
         camera = (plain.K[:k], plain.dist[:k], plain.crop[:k])  # the plain view's, first k

@@ -42,10 +42,12 @@ class PaidVitOutput:
         pose_logvar: ``(B, 9)`` predicted log-variances of ``pose`` (``nll: true``) or None.
         alpha: ``(B, N)`` PAUP weights actually used (after SPM in training) or None.
         patch_logvar: ``(B, N)`` predicted patch log σ² (before SPM) or None.
-        mask_logits: ``(B, 1, 4gh, 4gw)`` coarse mask logits, or None when not computed.
-        illum: ``(B, K)`` illumination predictions ``Φ_illum(l_cls)`` or None.
-        tokens_s, tokens_l: ``(B, 1+N, C)`` structure / illumination streams (CLS first),
+        mask_logits: ``(n, 1, 4gh, 4gw)`` coarse mask logits, or None when not computed.
+        illum: ``(n, K)`` illumination predictions ``Φ_illum(l_cls)`` or None.
+        tokens_s, tokens_l: ``(n, 1+N, C)`` structure / illumination streams (CLS first),
             returned with ``with_aux`` for L_orth, else None.
+
+    ``n`` is B unless the forward was asked for ``aux_count`` (then the first n images).
     """
 
     pose: Tensor
@@ -146,14 +148,23 @@ class PaidViT(nn.Module):
     def mask_size(self) -> tuple[int, int]:
         return (4 * self.grid_size[0], 4 * self.grid_size[1])
 
-    def _streams(self, tokens: Tensor, with_aux: bool) -> tuple[Tensor | None, Tensor | None]:
-        """The IDTD streams ``(S, l)`` ``(B, 1+N, C)`` that this call needs (None otherwise)."""
+    def _streams(self, tokens: Tensor, aux: int) -> tuple[Tensor | None, Tensor | None]:
+        """The IDTD streams ``(S, l)`` this call needs, None otherwise.
+
+        A stream the pose reads is computed on all B images ``(B, 1+N, C)``; one needed
+        only for the auxiliary outputs on the first ``aux`` images ``(aux, 1+N, C)``.
+        """
         if self.streams is None:
             return None, None
-        need_s = with_aux or self.token_source != "T1-raw-z"
-        need_l = with_aux or self.token_source == "T3-s+l"
-        S = self.streams.structure(tokens) if need_s else None
-        l = self.streams.illumination(tokens) if need_l else None
+        S = l = None
+        if self.token_source != "T1-raw-z":
+            S = self.streams.structure(tokens)
+        elif aux:
+            S = self.streams.structure(tokens[:aux])
+        if self.token_source == "T3-s+l":
+            l = self.streams.illumination(tokens)
+        elif aux:
+            l = self.streams.illumination(tokens[:aux])
         return S, l
 
     def _source(self, tokens: Tensor, S: Tensor | None, l: Tensor | None) -> Tensor:
@@ -165,17 +176,25 @@ class PaidViT(nn.Module):
         return tokens
 
     def forward(
-        self, image: Tensor, with_mask: bool | None = None, with_aux: bool | None = None
+        self,
+        image: Tensor,
+        with_mask: bool | None = None,
+        with_aux: bool | None = None,
+        aux_count: int | None = None,
     ) -> PaidVitOutput:
         """``image (B, 3, H, W)`` normalised crops → :class:`PaidVitOutput`.
 
         ``with_mask`` / ``with_aux`` (default: ``self.training``) ask for the mask head and
         for the illumination head plus stream tokens; the pose never depends on them.
+        ``aux_count`` computes those on the first ``aux_count`` images only (default all
+        B), e.g. on the plain view of a batch of concatenated views.
         """
+        B = image.shape[0]
         with_mask = self.training if with_mask is None else with_mask
         with_aux = self.training if with_aux is None else with_aux
+        n = B if aux_count is None else min(aux_count, B)
         tokens = self.backbone.forward_tokens(image)  # (B, 1+N, C)
-        S, l = self._streams(tokens, with_aux)
+        S, l = self._streams(tokens, n if with_aux else 0)
         source = self._source(tokens, S, l)  # (B, 1+N, C)
         alpha = patch_logvar = None
         z_pose = source[:, 0]  # (B, C)
@@ -183,15 +202,13 @@ class PaidViT(nn.Module):
             pooled, alpha, patch_logvar = self.paup(source[:, 0], source[:, 1:])
             z_pose = torch.cat((z_pose, pooled), dim=-1)  # (B, 2C)
         pose, pose_logvar = self.pose_head(z_pose)
-        mask_logits = None
+        out = PaidVitOutput(pose, z_pose, pose_logvar, alpha, patch_logvar)
         if with_mask and self.mask_head is not None:
-            mask_logits = self.mask_head(tokens[:, 1:])
-        illum = self.illum_head(l[:, 0]) if with_aux and self.illum_head is not None else None
-        return PaidVitOutput(
-            pose=pose, z_pose=z_pose, pose_logvar=pose_logvar, alpha=alpha,
-            patch_logvar=patch_logvar, mask_logits=mask_logits, illum=illum,
-            tokens_s=S if with_aux else None, tokens_l=l if with_aux else None,
-        )  # fmt: skip
+            out.mask_logits = self.mask_head(tokens[:n, 1:])  # (n, 1, 4gh, 4gw)
+        if with_aux and S is not None and l is not None:
+            out.tokens_s, out.tokens_l = S[:n], l[:n]
+            out.illum = None if self.illum_head is None else self.illum_head(l[:n, 0])
+        return out
 
     def recover(
         self, pose: Tensor, K: Tensor, dist: Tensor | None, crop: Tensor
