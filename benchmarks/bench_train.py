@@ -9,12 +9,15 @@ For each variant (``configs/<variant>.yaml`` at the setting's backbone, input si
 batch, see ``common.SETTINGS``) this runs the real training loop — data loading and
 augmentation, the objective on every view the variant uses, backward, clipping, the
 per-step all-reduce, AdamW, EMA, logging — for ``W + N`` optimizer steps into a
-temporary run folder, and reads the per-step timestamps of ``metrics.jsonl``
-(``train.log_every_steps=1``). Reported:
+temporary run folder, and times the interval between consecutive ``train`` records
+(``train.log_every_steps=1``; a benchmark-only hook on ``MetricsLog.log`` reads the wall
+and CPU clocks at each record). Reported:
 
 * ``images_per_s``: batch / median step time over the ``N`` timed steps (steady state;
   a step that happens to hold an epoch-end checkpoint does not move the median);
 * ``images_per_s_mean``: ``N × batch`` / the wall time of those steps (everything in);
+* ``images_per_cpu_s``: ``N × batch`` / the process CPU time of those steps — on a
+  shared CPU with one torch thread and ``--workers 0`` close to the idle-machine rate;
 * ``peak_gpu_gib``: ``torch.cuda.max_memory_allocated`` of the run (GPU only).
 
 "Images" are plain-view images (the batch size); G3 also runs its strong and rotated
@@ -31,6 +34,7 @@ import logging
 import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +45,7 @@ from common import (
     RESULTS_DIR,
     SETTINGS,
     Setting,
+    load_average,
     machine_info,
     replace_section,
     set_threads,
@@ -65,14 +70,36 @@ def synthetic_root(out: Path, n_train: int) -> Path:
     return out
 
 
-def _step_times(metrics: Path) -> list[float]:
-    """Seconds between consecutive ``train`` records (one per optimizer step)."""
-    stamps = [
-        r["time"]
-        for r in map(json.loads, metrics.read_text().splitlines())
-        if r["event"] == "train"
-    ]
-    return [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+class _StepClock:
+    """Wall and process-CPU time at every ``train`` record of the run (one per update).
+
+    Instruments :meth:`paidvit.train.run_dir.MetricsLog.log` for the benchmark only; the
+    interval between two records holds everything the loop does for one step, data
+    loading included.
+    """
+
+    def __init__(self) -> None:
+        from paidvit.train.run_dir import MetricsLog
+
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self._cls, self._original = MetricsLog, MetricsLog.log
+        clock = self
+
+        def log(self, event: str, step: int, **values: Any) -> None:
+            if event == "train":
+                clock.wall.append(time.perf_counter())
+                clock.cpu.append(time.process_time())
+            clock._original(self, event, step, **values)
+
+        MetricsLog.log = log  # type: ignore[method-assign]
+
+    def close(self) -> None:
+        self._cls.log = self._original  # type: ignore[method-assign]
+
+    @staticmethod
+    def deltas(stamps: list[float], skip: int) -> list[float]:
+        return [b - a for a, b in zip(stamps, stamps[1:], strict=False)][skip:]
 
 
 def measure_variant(
@@ -91,19 +118,24 @@ def measure_variant(
     cuda = torch.cuda.is_available()
     if cuda:
         torch.cuda.reset_peak_memory_stats()
-    with tempfile.TemporaryDirectory(prefix=f"bench-train-{variant}-") as tmp:
-        train(cfg, Path(tmp) / "run")
-        dts = _step_times(Path(tmp) / "run" / "metrics.jsonl")[warmup:]
+    clock = _StepClock()
+    try:
+        with tempfile.TemporaryDirectory(prefix=f"bench-train-{variant}-") as tmp:
+            train(cfg, Path(tmp) / "run")
+    finally:
+        clock.close()
+    wall, cpu = clock.deltas(clock.wall, warmup), clock.deltas(clock.cpu, warmup)
     batch = cfg.train.batch_size
     return {
         "variant": variant,
         "batch_size": batch,
         "img_size": cfg.model.backbone.img_size,
         "backbone": cfg.model.backbone.name,
-        "timed_steps": len(dts),
-        "median_step_s": statistics.median(dts),
-        "images_per_s": batch / statistics.median(dts),
-        "images_per_s_mean": batch * len(dts) / sum(dts),
+        "timed_steps": len(wall),
+        "median_step_s": statistics.median(wall),
+        "images_per_s": batch / statistics.median(wall),
+        "images_per_s_mean": batch * len(wall) / sum(wall),
+        "images_per_cpu_s": batch * len(cpu) / sum(cpu),
         "peak_gpu_gib": torch.cuda.max_memory_allocated() / 2**30 if cuda else None,
     }
 
@@ -113,7 +145,7 @@ def markdown(result: dict[str, Any]) -> str:
     m, s = result["machine"], result["setting"]
     rows = [
         f"| {r['variant']} | {r['backbone']} @ {r['img_size']} | {r['batch_size']} | "
-        f"{r['images_per_s']:.1f} | {r['images_per_s_mean']:.1f} | "
+        f"{r['images_per_s']:.1f} | {r['images_per_s_mean']:.1f} | {r['images_per_cpu_s']:.1f} | "
         + (f"{r['peak_gpu_gib']:.1f} |" if r["peak_gpu_gib"] is not None else "– |")
         for r in result["variants"]
     ]
@@ -121,10 +153,12 @@ def markdown(result: dict[str, Any]) -> str:
     return "\n".join([
         f"Setting `{s['name']}`, {result['steps']} timed steps after {result['warmup']} "
         f"warm-up, {result['workers']} loader workers, on {device}; {m['date_utc']}, "
-        f"torch {m['torch']}, git {m['git']}, load average at start {m['load_average_start']}.",
+        f"torch {m['torch']}, git {m['git']}, load average (1, 5, 15 min) "
+        f"{m['load_average_start']} at the start and {result['load_average_end']} at the end.",
         "",
-        "| variant | backbone | batch | images/s (median step) | images/s (mean) | peak GPU GiB |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| variant | backbone | batch | images/s (median step) | images/s (mean) "
+        "| images per CPU-second | peak GPU GiB |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
         *rows,
         "",
         f"Command: `{result['command']}`",
@@ -156,7 +190,7 @@ def main() -> None:
     result = {
         "machine": machine, "setting": setting.to_dict(), "steps": args.steps,
         "warmup": args.warmup, "workers": args.workers, "variants": rows,
-        "command": " ".join(["python", *sys.argv]),
+        "load_average_end": load_average(), "command": " ".join(["python", *sys.argv]),
     }  # fmt: skip
     print(json.dumps(rows, indent=2))
     print(f"results: {write_json(result, RESULTS_DIR, f'train-{args.setting}')}")

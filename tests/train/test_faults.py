@@ -8,6 +8,7 @@ writes leave the previous file. SIGTERM: a checkpoint at the next step, exit sta
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 
@@ -98,7 +99,7 @@ def test_failed_checkpoint_writes_keep_the_previous_file_and_training_goes_on(
 
 
 def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(
-    monkeypatch, tmp_path, speedplus_mini
+    monkeypatch, caplog, tmp_path, speedplus_mini
 ):
     original = PaidVitObjective.__call__
     calls = {"n": 0}
@@ -116,5 +117,9 @@ def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(
     progress = load_checkpoint(run)["progress"]
     assert (progress["step"], progress["batch_in_epoch"]) == (3, 3)
     assert _events(run, "end")[0]["interrupted"] is True
-    assert main(["train", "--resume", str(run)]) == 0
-    assert load_checkpoint(run)["progress"]["step"] == 6
+    assert load_checkpoint(run)["scheduler"]["t_initial"] == 6 - 3  # 1 epoch, 3 warm-up
+    caplog.set_level(logging.WARNING)
+    assert main(["train", "--resume", str(run), "--set", "train.epochs=2"]) == 0
+    assert "LR schedule differs" in caplog.text, "a longer run gets a longer schedule"
+    ckpt = load_checkpoint(run)
+    assert ckpt["progress"]["step"] == 12 and ckpt["scheduler"]["t_initial"] == 12 - 3

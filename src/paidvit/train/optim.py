@@ -54,17 +54,18 @@ def build_optimizer(model: nn.Module, cfg: TrainConfig, lr: float) -> torch.opti
 def build_scheduler(
     optimizer: torch.optim.Optimizer, cfg: TrainConfig, total_steps: int, steps_per_epoch: int
 ) -> CosineLRScheduler:
-    """Linear warm-up over ``warmup_epochs`` then cosine to ``min_lr_ratio × lr``.
+    """Linear warm-up over ``warmup_epochs`` (at most half the run) then cosine to
+    ``min_lr_ratio × lr`` at ``total_steps``.
 
     Call ``scheduler.step_update(step + 1)`` before update number ``step + 1`` (step =
     updates done so far): the first update gets ``lr / warmup_steps``, the last
     ``min_lr_ratio × lr``.
     """
     lr = optimizer.param_groups[0]["lr"]
-    warmup = min(round(cfg.warmup_epochs * steps_per_epoch), max(total_steps - 1, 0))
+    warmup = min(round(cfg.warmup_epochs * steps_per_epoch), total_steps // 2)
     return CosineLRScheduler(
         optimizer,
-        t_initial=max(total_steps - warmup, 1),
+        t_initial=max(total_steps - warmup, 2),  # timm warns that 1 is no schedule
         lr_min=lr * cfg.min_lr_ratio,
         warmup_t=warmup,
         warmup_lr_init=0.0,

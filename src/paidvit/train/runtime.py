@@ -7,6 +7,7 @@ checkpoint holding them loads with ``torch.load(weights_only=True)``.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import os
 import random
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from ..errors import UserError
 
@@ -55,6 +57,36 @@ def autocast(device: torch.device, dtype: torch.dtype | None) -> contextlib.Abst
     if dtype is None:
         return contextlib.nullcontext()
     return torch.autocast(device_type=device.type, dtype=dtype)
+
+
+class AutocastForward(nn.Module):
+    """``module`` run under :func:`autocast`, its floating outputs handed back in float32.
+
+    Mixed precision for the network only: the objective that calls this (pose recovery,
+    geodesic angles, undistortion) then computes in float32 — in bf16 ``cos`` of a 1°
+    error rounds to 1 and the rotation loss loses its signal. Outputs may be a tensor or
+    a dataclass of tensors (``PaidVitOutput``); other values pass through.
+    """
+
+    def __init__(self, module: nn.Module, device: torch.device, dtype: torch.dtype | None):
+        super().__init__()
+        self.module, self.device, self.dtype = module, device, dtype
+
+    def forward(self, *args: Any, **kwargs: Any) -> Any:
+        with autocast(self.device, self.dtype):
+            out = self.module(*args, **kwargs)
+        if self.dtype is None:
+            return out
+        return _to_float32(out)
+
+
+def _to_float32(value: Any) -> Any:
+    if isinstance(value, torch.Tensor):
+        return value.float() if value.is_floating_point() else value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        changes = {f.name: _to_float32(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return dataclasses.replace(value, **changes)
+    return value
 
 
 def seed_everything(seed: int) -> None:

@@ -1,12 +1,12 @@
 """The training loop: one optimizer update per batch, read top to bottom.
 
-Per batch: LR from the step (warm-up then cosine) → forward + objective under autocast
-→ backward (DDP all-reduces the gradients) → clip → one all-reduce of the loss, the
-terms and two flags (non-finite gradient, stop requested) → update and EMA, or skip the
-update when anything is non-finite. Every ``log_every_steps`` updates rank 0 logs the
-means, every ``ckpt_every_steps`` updates and at each epoch end a checkpoint is written,
-every ``val_every_epochs`` epochs (and at the end) the EMA weights are validated and the
-best checkpoint kept by the validation score.
+Per batch: LR from the step (warm-up then cosine) → forward under autocast (bf16 on GPU),
+objective in float32 → backward (DDP all-reduces the gradients) → clip → one all-reduce
+of the loss, the terms and two flags (non-finite gradient, stop requested) → update and
+EMA, or skip the update when anything is non-finite. Every ``log_every_steps`` updates
+rank 0 logs the means, every ``ckpt_every_steps`` updates and at each epoch end a
+checkpoint is written, every ``val_every_epochs`` epochs (and at the end) the EMA weights
+are validated and the best checkpoint kept by the validation score.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from .faults import NonFiniteGuard, StopRequest
 from .optim import build_ema, build_optimizer, build_scheduler, scaled_lr
 from .progress import ProgressBar
 from .run_dir import MetricsLog, RunDir
-from .runtime import autocast, capture_rng_state, resolve_precision
+from .runtime import AutocastForward, capture_rng_state, resolve_precision
 from .validate import gather_predictions, predict_split, score_summary
 
 logger = logging.getLogger(__name__)
@@ -96,7 +96,7 @@ class Trainer:
         self.stopping = False
 
     def _wrap(self, model: nn.Module) -> nn.Module:
-        """DDP and optionally ``torch.compile``.
+        """DDP, optionally ``torch.compile``, and autocast around the network's forward.
 
         Not ``static_graph``: DDP then leaves gradients unsynchronised when the output is
         a dataclass (pytorch/pytorch#106690), as ``PaidVitOutput`` is.
@@ -110,18 +110,23 @@ class Trainer:
             )
         if self.cfg.train.compile:
             net = torch.compile(net)
-        return net
+        return AutocastForward(net, self.env.device, self.amp_dtype)
 
     # --- state -------------------------------------------------------------------------
 
     def load_state(self, ckpt: dict[str, Any]) -> None:
         """Continue from a checkpoint written by :meth:`save` (RNG states are restored by
-        the caller just before the loop)."""
+        the caller just before the loop). The LR schedule is the current config's (the
+        same as the checkpoint's unless ``--set`` changed its length, batch or world)."""
         self.model.load_state_dict(ckpt["model"])
         if self.ema is not None and ckpt.get("ema") is not None:
             self.ema.module.load_state_dict(ckpt["ema"])
         self.optimizer.load_state_dict(ckpt["optimizer"])
-        self.scheduler.load_state_dict(ckpt["scheduler"])
+        if ckpt.get("scheduler") != self.scheduler.state_dict():
+            logger.warning(  # the schedule is a function of the step: rebuilt, not loaded
+                "the LR schedule differs from the checkpoint's (changed epochs, max_steps, "
+                "batch or world size?): continuing on the schedule of the current config"
+            )
         if ckpt.get("scaler"):
             self.scaler.load_state_dict(ckpt["scaler"])
         self.progress = TrainProgress.from_dict(ckpt["progress"])
@@ -167,8 +172,7 @@ class Trainer:
         batch = batch.to(self.env.device, non_blocking=True)
         self.scheduler.step_update(p.step + 1)
         try:
-            with autocast(self.env.device, self.amp_dtype):
-                out = self.objective(self.net, batch)
+            out = self.objective(self.net, batch)  # the network under autocast, losses in fp32
         except RuntimeError as exc:
             if "find_unused_parameters" not in str(exc):
                 raise
