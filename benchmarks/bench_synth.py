@@ -11,7 +11,8 @@ shaders, textures, distortion map), then the timed run of ``n`` images per domai
 (synthetic train, lightbox, sunlamp), JPEG and PNG encoding and writing included. The
 stage breakdown is the generator's own per-image timing (``SynthSummary.stage_ms``).
 With ``--workers 2`` the worker processes' start-up (spawn, imports, setup) is inside
-the timed run.
+the timed run. ``--one-core`` pins the process to one CPU with single-threaded
+rasterisation and OpenCV: the images/s *per core*.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from paidvit.synth import generate_dataset
 from paidvit.synth.cli import parse_size
+from paidvit.synth.renderer import configure_worker_threads
 
 
 def _run(root: Path, size: tuple[int, int], n: int, workers: int):
@@ -38,8 +40,16 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", default=["1920x1200", "640x400"])
     parser.add_argument("--n", type=int, default=40, help="timed images per domain")
     parser.add_argument("--workers", nargs="+", type=int, default=[1])
+    parser.add_argument(
+        "--one-core", action="store_true",
+        help="pin this process to CPU 0 with single-threaded llvmpipe, OpenCV and torch",
+    )  # fmt: skip
     args = parser.parse_args()
-    print(f"cpu cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.1f}")
+    if args.one_core:
+        os.sched_setaffinity(0, {0})
+        configure_worker_threads()
+    cores = len(os.sched_getaffinity(0))
+    print(f"cpu cores used: {cores} of {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         for text in args.sizes:
             size = parse_size(text)

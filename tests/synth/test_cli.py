@@ -34,9 +34,11 @@ def test_generates_a_dataset_summary_and_contact_sheet(tmp_path, capsys):
 
 def test_sheet_command_draws_any_root(speedplus_mini, tmp_path, capsys):
     png = tmp_path / "sheet.png"
-    assert main(["synth", "sheet", str(speedplus_mini), "--out", str(png), "--n", "3"]) == 0
+    args = ["synth", "sheet", str(speedplus_mini), "--out", str(png), "--n", "3", "--width", "100"]
+    assert main(args) == 0
     sheet = cv2.imread(str(png))
-    assert sheet.shape[1] == 3 * 320 + 2 * 4  # three thumbnails per row and two gaps
+    assert sheet.shape[1] == 3 * 100 + 2 * 4  # three thumbnails per row and two gaps
+    assert sheet.shape[0] == 3 * round(200 * 100 / 320) + 2 * 4  # three domains
     assert str(png) in capsys.readouterr().out
 
 

@@ -127,3 +127,16 @@ def test_domain_statistics_differ_in_the_documented_direction(domain_stats):
     # lightbox: many lights, raised black level, almost nothing saturated
     assert box.shadowed_fraction < 0.05 and box.saturated_fraction < 1e-3
     assert box.mean_intensity > max(syn.mean_intensity, lamp.mean_intensity)
+
+
+def test_image_counts_follow_their_definitions():
+    from paidvit.synth import image_counts
+
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 256, (50, 70), dtype=np.uint8)
+    mask = np.where(rng.random((50, 70)) < 0.3, 255, 0).astype(np.uint8)
+    unlit = rng.integers(0, 256, (50, 70), dtype=np.uint8)
+    c = image_counts(image, mask, unlit)
+    assert c.pixels == 3500 and c.intensity_sum == int(image.astype(np.int64).sum())
+    assert c.saturated == int((image >= 250).sum()) and c.foreground == int((mask >= 128).sum())
+    assert c.shadowed == int(((mask >= 128) & (unlit >= 128)).sum())

@@ -119,18 +119,20 @@ def test_unknown_domain_is_a_user_error():
         TangoRenderer((160, 100), domain="moonlight")
 
 
-def test_remapping_only_around_the_spacecraft_changes_nothing():
-    renderer = TangoRenderer((320, 200), domain="sunlamp")
-    sampler = UniformPoseSampler(distance_m=(2.0, 10.0))
-    for seed in range(6):
-        rng = np.random.default_rng(seed)
-        R, t = sampler.sample(rng, renderer.camera)
-        out = renderer.render_detailed(R, t, rng)
-        pixels = renderer._scene.draw(R, t, out.lighting)
-        full = renderer.distort(pixels)
-        rows, cols = renderer.spacecraft_roi(R, t)
-        assert (
-            full[rows, cols].any()
-            and (rows.stop - rows.start) * (cols.stop - cols.start) < full[..., 0].size
-        )
-        np.testing.assert_array_equal(renderer.distort(pixels, (rows, cols)), full)
+@pytest.mark.parametrize("domain", ["lightbox", "sunlamp"])
+def test_working_only_around_the_spacecraft_changes_nothing(domain, monkeypatch):
+    """On a black background the region-of-interest path gives the full-frame bytes."""
+    roi_renderer = TangoRenderer((320, 200), domain=domain)
+    full = TangoRenderer((320, 200), domain=domain)
+    w, h = full._scene.remap.render_size
+    monkeypatch.setattr(full, "spacecraft_roi", lambda R, t: (slice(0, 200), slice(0, 320)))
+    monkeypatch.setattr(full, "spacecraft_render_roi", lambda R, t: (0, 0, w, h))
+    sampler = UniformPoseSampler()
+    for seed in range(6):  # alternating renderers also checks the stale-buffer clean-up
+        R, t = sampler.sample(np.random.default_rng(seed), full.camera)
+        rows, cols = roi_renderer.spacecraft_roi(R, t)
+        assert (rows.stop - rows.start) * (cols.stop - cols.start) < 200 * 320
+        a = roi_renderer.render_detailed(R, t, np.random.default_rng(seed))
+        b = full.render_detailed(R, t, np.random.default_rng(seed))
+        for x, y in zip(a[:3], b[:3], strict=True):
+            np.testing.assert_array_equal(x, y)

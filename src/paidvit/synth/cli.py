@@ -4,7 +4,7 @@
 
     paidvit synth OUT [--train N] [--val N] [--lightbox N] [--sunlamp N] [--size WxH]
                       [--seed S] [--workers W] [--corridor] [--overwrite] [--no-sheet]
-    paidvit synth sheet ROOT [--out PNG] [--n N]
+    paidvit synth sheet ROOT [--out PNG] [--n N] [--width PX]
 
 The first form writes a SPEED+-layout dataset to OUT, prints a summary (counts, time,
 images/s, per-domain mean intensity, saturated and shadowed-foreground fractions) and
@@ -24,6 +24,15 @@ DEFAULT_COUNTS = {"train": 240, "val": 60, "lightbox": 60, "sunlamp": 60}
 DEFAULT_SIZE = "640x400"
 DEFAULT_WORKERS = 1
 SHEET_SAMPLES = 4
+SHEET_WIDTH_PX = 320
+USAGE = (
+    "paidvit synth OUT [options]\n       paidvit synth sheet ROOT [--out PNG] [--n N] [--width PX]"
+)
+DESCRIPTION = (
+    "Generate a synthetic SPEED+-layout dataset in OUT (three illumination domains, masks, "
+    "camera.json), print a summary and draw OUT/contact_sheet.png; or draw the contact "
+    "sheet of any SPEED+-layout ROOT. Use ./sheet for an output folder named 'sheet'."
+)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -76,8 +85,10 @@ def _sheet(args: argparse.Namespace) -> int:
 
     if args.root is None:
         raise UserError("`synth sheet` needs the dataset ROOT to draw")
-    n = parse_count("--n", args.n)
-    print(draw_contact_sheet(args.root, args.out, n_per_domain=n))
+    n, width = parse_count("--n", args.n), parse_count("--width", args.width)
+    if width < 16:
+        raise UserError(f"--width must be at least 16 pixels, got {width}")
+    print(draw_contact_sheet(args.root, args.out, n_per_domain=n, width=width))
     return 0
 
 
@@ -89,8 +100,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "synth",
         help="generate a synthetic SPEED+-format dataset (or draw a contact sheet)",
-        usage="paidvit synth OUT [options]\n       paidvit synth sheet ROOT [--out PNG] [--n N]",
-        description=__doc__.split("::")[0].strip(),
+        usage=USAGE,
+        description=DESCRIPTION,
     )
     parser.add_argument("target", metavar="OUT", help="new dataset folder, or `sheet`")
     parser.add_argument("root", nargs="?", metavar="ROOT", help="with `sheet`: the dataset root")
@@ -133,5 +144,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=str(SHEET_SAMPLES),
         metavar="N",
         help=f"samples per domain (default {SHEET_SAMPLES})",
+    )
+    sheet.add_argument(
+        "--width",
+        default=str(SHEET_WIDTH_PX),
+        metavar="PX",
+        help=f"thumbnail width (default {SHEET_WIDTH_PX})",
     )
     parser.set_defaults(func=_dispatch)

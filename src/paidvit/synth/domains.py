@@ -192,8 +192,8 @@ def _sunlamp(rng: np.random.Generator) -> tuple[Lighting, SensorEffects]:
     )
     sensor = SensorEffects(
         noise_sigma=rng.uniform(0.5, 1.5),
-        bloom=rng.uniform(0.6, 1.2),
-        glare=rng.uniform(0.3, 0.8),
+        bloom=rng.uniform(0.3, 0.8),
+        glare=rng.uniform(0.1, 0.3),
         glare_angle_deg=rng.uniform(0.0, 180.0),
     )
     return light, sensor

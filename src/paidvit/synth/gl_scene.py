@@ -29,6 +29,9 @@ from .textures import earth_albedo, wrinkle_slopes
 
 log = logging.getLogger(__name__)
 
+Box = tuple[int, int, int, int]
+"""``(x0, y0, x1, y1)`` pixel rectangle, end exclusive."""
+
 NEAR_M, FAR_M = 0.05, 100.0
 MIN_ROD_RADIUS_PX = 1.0
 """Antenna rods are drawn at least this many output pixels in radius *(choice)*."""
@@ -120,7 +123,9 @@ class GLScene:
         self.background_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.background_fbo = ctx.framebuffer(color_attachments=[self.background_tex])
         self.fbo = ctx.simple_framebuffer((w, h), components=4)
-        self.pixels = np.empty((h, w, 4), np.uint8)
+        self.pixels = np.zeros((h, w, 4), np.uint8)
+        self._dirty: Box = (0, 0, w, h)
+        """The part of ``pixels`` that may be non-zero."""
         self._set_static_uniforms(w, h, small)
 
     def _texture(self, data: np.ndarray, components: int) -> Any:
@@ -159,10 +164,20 @@ class GLScene:
         extent = (small[0] * EARTH_DOWNSCALE, small[1] * EARTH_DOWNSCALE)
         self.upsample_prog["u_size"].value = tuple(float(x) for x in extent)
 
-    def draw(self, R: np.ndarray, t: np.ndarray, light: Lighting) -> np.ndarray:
-        """Render one pinhole frame; returns the shared ``(H_r, W_r, 4)`` uint8 buffer."""
+    def draw(
+        self, R: np.ndarray, t: np.ndarray, light: Lighting, roi: Box | None = None
+    ) -> np.ndarray:
+        """Render one pinhole frame; returns the shared ``(H_r, W_r, 4)`` uint8 buffer.
+
+        With ``roi = (x0, y0, x1, y1)`` (render pixels, end exclusive; only without the
+        Earth) only that rectangle is cleared, drawn and read back, and the buffer is zero
+        elsewhere: the same frame when nothing is visible outside it, at a cost that
+        follows the spacecraft's size instead of the image's.
+        """
         import moderngl
 
+        if roi is not None and light.earth is not None:
+            raise ValueError("a region of interest needs a black background (no Earth)")
         ctx = self.ctx
         L = light_matrix(R, t, light.key_dir)
         for prog in (self.prog, self.shadow_prog):
@@ -179,7 +194,8 @@ class GLScene:
             self.shadow_vao.render(moderngl.TRIANGLES)
             ctx.polygon_offset = (0.0, 0.0)
         self.fbo.use()
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        viewport = None if roi is None else (roi[0], roi[1], roi[2] - roi[0], roi[3] - roi[1])
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=viewport)
         if light.earth is not None:
             self._draw_earth(light)
         self._set_lighting(L, light)
@@ -187,9 +203,25 @@ class GLScene:
         shadow_tex.use(1)
         ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.front_face = "cw"  # the projection mirrors y (see gl_projection)
+        ctx.scissor = viewport
         self.vao.render(moderngl.TRIANGLES)
-        self.fbo.read_into(self.pixels, components=4)
+        ctx.scissor = None
+        self._read(roi)
         return self.pixels
+
+    def _read(self, roi: Box | None) -> None:
+        """Read the frame (or ``roi`` of it, zeroing what an earlier frame left outside)."""
+        if roi is None:
+            self.fbo.read_into(self.pixels, components=4)
+            self._dirty = (0, 0, *self.remap.render_size)
+            return
+        x0, y0, x1, y1 = self._dirty
+        self.pixels[y0:y1, x0:x1] = 0
+        x0, y0, x1, y1 = self._dirty = roi
+        if x1 > x0 and y1 > y0:
+            block = np.empty((y1 - y0, x1 - x0, 4), np.uint8)
+            self.fbo.read_into(block, viewport=(x0, y0, x1 - x0, y1 - y0), components=4)
+            self.pixels[y0:y1, x0:x1] = block
 
     def _draw_earth(self, light: Lighting) -> None:
         import moderngl

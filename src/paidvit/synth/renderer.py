@@ -17,12 +17,14 @@ from collections import defaultdict
 from typing import NamedTuple
 
 import numpy as np
+import torch
 
+from .. import geometry
 from ..constants import SPEEDPLUS_IMAGE_SIZE
 from ..errors import UserError
 from .camera import CameraModel, speedplus_camera
 from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
-from .gl_scene import gl_scene
+from .gl_scene import Box, gl_scene
 from .sensor import apply_sensor
 from .tango import build_tango_mesh
 
@@ -113,9 +115,11 @@ class TangoRenderer:
 
         t0 = time.perf_counter()
         R, t = np.asarray(R_cam_obj, np.float64), np.asarray(t_cam_obj, np.float64)
-        pixels = self._scene.draw(R, t, lighting)
+        roi = render_roi = None
+        if lighting.earth is None:  # black background: work only around the spacecraft
+            roi, render_roi = self.spacecraft_roi(R, t), self.spacecraft_render_roi(R, t)
+        pixels = self._scene.draw(R, t, lighting, render_roi)
         t1 = time.perf_counter()
-        roi = None if lighting.earth is not None else self.spacecraft_roi(R, t)
         radiance, overexposed, coverage, unlit = cv2.split(self.distort(pixels, roi))
         t2 = time.perf_counter()
         _, mask = cv2.threshold(coverage, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)
@@ -138,6 +142,16 @@ class TangoRenderer:
         x0, y0 = np.maximum(lo, 0)
         x1, y1 = np.minimum(hi, self.camera.size)
         return slice(min(y0, y1), y1), slice(min(x0, x1), x1)
+
+    def spacecraft_render_roi(self, R_cam_obj: np.ndarray, t_cam_obj: np.ndarray) -> Box:
+        """The pinhole-render rectangle ``(x0, y0, x1, y1)`` that holds the spacecraft."""
+        x_cam = torch.from_numpy(self._vertices @ R_cam_obj.T + t_cam_obj)
+        K_render = torch.from_numpy(self._scene.remap.K_render)
+        uv = geometry.project_points(x_cam, K_render, None).numpy()  # pinhole: no distortion
+        lo = np.floor(uv.min(axis=0)).astype(int) - ROI_MARGIN_PX
+        hi = np.ceil(uv.max(axis=0)).astype(int) + ROI_MARGIN_PX + 1
+        (x0, y0), (x1, y1) = np.maximum(lo, 0), np.minimum(hi, self._scene.remap.render_size)
+        return int(min(x0, x1)), int(min(y0, y1)), int(x1), int(y1)
 
     def distort(self, pixels: np.ndarray, roi: tuple[slice, slice] | None = None) -> np.ndarray:
         """Remap the pinhole frame ``(H_r, W_r, C)`` to the distorted image ``(H, W, C)``.

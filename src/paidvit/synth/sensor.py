@@ -22,6 +22,8 @@ BLOOM_SIGMA_FRAC = 0.012
 """Bloom halo σ as a fraction of the image width."""
 GLARE_LENGTH_FRAC = 0.08
 """Glare streak decay length as a fraction of the image width."""
+GLARE_SOURCE_CLIP = 255.0
+"""Over-exposure above one more full scale adds no more glare *(choice)*."""
 NOISE_MARGIN_PX = 64
 NOISE_FIELD_SEED = 20230317
 """Read noise is cut at a random offset out of one fixed Gaussian field per image size,
@@ -72,7 +74,8 @@ def _halo(overexposed: np.ndarray, effects: SensorEffects) -> np.ndarray:
     if effects.glare > 0:
         length = round(GLARE_LENGTH_FRAC * small_size[0], 1)
         kernel = _glare_kernel(length, round(effects.glare_angle_deg) % 180)  # whole degrees
-        spread += effects.glare * cv2.filter2D(small, -1, kernel) * 4.0
+        source = np.minimum(small, GLARE_SOURCE_CLIP)  # streaks saturate, halos do not
+        spread += effects.glare * cv2.filter2D(source, -1, kernel) * 4.0
     return cv2.resize(spread, (w, h), interpolation=cv2.INTER_LINEAR)
 
 

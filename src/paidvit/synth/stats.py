@@ -40,13 +40,18 @@ class ImageCounts:
 
 def image_counts(image: np.ndarray, mask: np.ndarray, unlit: np.ndarray) -> ImageCounts:
     """Counts of one ``(H, W)`` uint8 image, its mask and its unlit map (both ≥ 128 = set)."""
-    fg = mask >= 128
+    import cv2
+
+    def at_least(x: np.ndarray, level: int) -> np.ndarray:
+        return cv2.threshold(x, level - 1, 255, cv2.THRESH_BINARY)[1]
+
+    fg = at_least(mask, 128)
     return ImageCounts(
         pixels=int(image.size),
-        intensity_sum=int(image.sum(dtype=np.uint64)),
-        saturated=int(np.count_nonzero(image >= SATURATED_GREY_LEVEL)),
-        foreground=int(np.count_nonzero(fg)),
-        shadowed=int(np.count_nonzero(fg & (unlit >= 128))),
+        intensity_sum=int(cv2.sumElems(image)[0]),
+        saturated=cv2.countNonZero(at_least(image, SATURATED_GREY_LEVEL)),
+        foreground=cv2.countNonZero(fg),
+        shadowed=cv2.countNonZero(cv2.bitwise_and(fg, at_least(unlit, 128))),
     )
 
 
