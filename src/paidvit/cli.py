@@ -18,6 +18,7 @@ from .errors import UserError
 
 COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.config_cli",
+    "paidvit.data.cli",
     "paidvit.synth.cli",
     "paidvit.eval.cli",
     "paidvit.inference.cli",

@@ -65,6 +65,16 @@ ROTATION_ERROR_THRESHOLD_DEG: float = 0.169
 DOMAINS: tuple[str, ...] = ("synthetic/train", "synthetic/validation", "lightbox", "sunlamp")
 HIL_DOMAINS: tuple[str, ...] = ("lightbox", "sunlamp")
 
+# --- Dataset validation and crops (choice), paidvit.data -------------------------------
+UNIT_QUATERNION_TOLERANCE: float = 1e-3
+"""A label quaternion whose norm differs from 1 by more than this is reported as bad."""
+MIN_BOX_SIDE_PX: float = 2.0
+"""A target box (clipped to the image) narrower or lower than this is reported as bad."""
+MAX_FIELD_TAN: float = 1.0
+"""Body points seen further than this off the optical axis (‖(x/z, y/z)‖) are pulled back
+to it before distortion when boxes are computed: beyond about 1.7 the SPEED+ distortion
+polynomial folds back and would put far-away points inside the image."""
+
 # --- Image statistics of the synthetic generator (choice), paidvit.synth --------------
 SATURATED_GREY_LEVEL: int = 250
 """A pixel at or above this grey level (of 255) counts as saturated (JPEG shifts 255 a bit)."""

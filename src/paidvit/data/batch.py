@@ -8,6 +8,7 @@ photometric view of the same geometric crop (for L_ppc) and the in-plane rotated
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
 import torch
@@ -29,6 +30,8 @@ class PoseView:
         mask: ``(B, 1, Hm, Wm)`` float in {0, 1}, Hm = 4 × patch grid.
         has_mask: ``(B,)`` bool — False where the dataset has no mask for the image.
         illum: ``(B, K)`` illumination targets of the augmentation applied, in [0, 1].
+        keypoints: ``(B, 11, 2)`` the Tango keypoints projected with the label pose, in
+            input pixels (for overlays and checks), or None.
     """
 
     image: Tensor
@@ -42,12 +45,18 @@ class PoseView:
     mask: Tensor
     has_mask: Tensor
     illum: Tensor
+    keypoints: Tensor | None = None
+
+    def _map(self, fn: Callable[[Tensor], Tensor]) -> PoseView:
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return replace(self, **{k: None if v is None else fn(v) for k, v in values.items()})
 
     def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseView:
-        return replace(
-            self, **{f.name: getattr(self, f.name).to(device, non_blocking=non_blocking)
-                     for f in fields(self)}
-        )
+        return self._map(lambda x: x.to(device, non_blocking=non_blocking))
+
+    def pin_memory(self) -> PoseView:
+        """Called by the DataLoader's pin-memory thread."""
+        return self._map(lambda x: x.pin_memory())
 
 
 @dataclass
@@ -72,15 +81,22 @@ class PoseBatch:
     index: Tensor | None = None
     filenames: list[str] | None = None
 
-    def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseBatch:
-        def move(x):
-            return None if x is None else x.to(device, non_blocking=non_blocking)
+    def _map(self, fn: Callable[[Tensor], Tensor]) -> PoseBatch:
+        def m(x):
+            return None if x is None else x._map(fn) if isinstance(x, PoseView) else fn(x)
 
         return PoseBatch(
-            plain=self.plain.to(device, non_blocking),
-            strong=move(self.strong),
-            rotated=move(self.rotated),
-            theta_rad=move(self.theta_rad),
-            index=move(self.index),
+            plain=self.plain._map(fn),
+            strong=m(self.strong),
+            rotated=m(self.rotated),
+            theta_rad=m(self.theta_rad),
+            index=m(self.index),
             filenames=self.filenames,
         )
+
+    def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseBatch:
+        return self._map(lambda x: x.to(device, non_blocking=non_blocking))
+
+    def pin_memory(self) -> PoseBatch:
+        """Called by the DataLoader's pin-memory thread."""
+        return self._map(lambda x: x.pin_memory())

@@ -24,16 +24,37 @@ same samples (:meth:`PoseDataset.set_epoch`, or index the dataset with ``(e, i)`
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch.utils.data import Dataset
 
 from ..config import AugmentConfig, DataConfig
+from ..errors import UserError
+from ..geometry import RotationTarget, encode_pose, speedplus_label_to_pose
+from .fpm import PARTNER_REDUCTION
+from .images import mask_target, read_gray, warp
+from .photometric import augment_view, neutral_illum_targets, weak_augment_config
+from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
+from .views import ViewGeometry, draw_jitter, keypoints_in_input, view_geometry
 
 View = dict[str, torch.Tensor]
 Sample = dict[str, object]
+
+_IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+_STREAMS = ("geometry", "partner", "plain", "strong", "rotated")
+"""The independent random streams of one sample, spawned from (seed, epoch, index)."""
+
+
+def _extra_images(folder: str) -> list[Path]:
+    path = Path(folder)
+    files = sorted(p for p in path.glob("*") if p.suffix.lower() in _IMAGE_SUFFIXES)
+    if not files:
+        raise UserError(f"augment.fpm.extra_dir: no .jpg/.png images in {path}")
+    return files
 
 
 class PoseDataset(Dataset):
@@ -69,19 +90,136 @@ class PoseDataset(Dataset):
         std: tuple[float, float, float],
         train: bool,
         seed: int = 0,
-        rotation_target: str = "apparent",
+        rotation_target: RotationTarget = "apparent",
         depth_ref_m: float = 1.0,
         cache: str | Path | None = None,
     ) -> None:
-        raise NotImplementedError
+        if len(mean) != 3 or len(std) != 3:
+            raise ValueError("mean and std need 3 values each (three identical channels)")
+        self.records = list(records)
+        self.camera = camera
+        self.data_cfg, self.augment_cfg = data_cfg, augment_cfg
+        self.img_size, self.mask_size = img_size, 4 * (img_size // patch_size)
+        self.train, self.seed, self.epoch = train, seed, 0
+        self.rotation_target, self.depth_ref_m = rotation_target, depth_ref_m
+        self.paired = train and data_cfg.paired_views
+        self.rotated = train and data_cfg.se2_view
+        self._mean = np.asarray(mean, dtype=np.float32).reshape(3, 1, 1)
+        self._std = np.asarray(std, dtype=np.float32).reshape(3, 1, 1)
+        self._weak_cfg = weak_augment_config(augment_cfg)
+        q = torch.tensor([r.q_wxyz for r in self.records], dtype=torch.float64).view(-1, 4)
+        t = torch.tensor([r.t_cam_obj_m for r in self.records], dtype=torch.float64).view(-1, 3)
+        self._R, self._t = speedplus_label_to_pose(q, t)
+        self._extra = _extra_images(augment_cfg.fpm.extra_dir) if augment_cfg.fpm.extra_dir else []
+        cache = cache if cache is not None else data_cfg.cache
+        self.source: SampleSource = self._open_source(cache)
+
+    def _open_source(self, cache: str | Path | None) -> SampleSource:
+        if cache is None:
+            return RawSource(self.camera, self.data_cfg.reduced_decode)
+        from .cache import CacheSource
+
+        return CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode)
 
     def __len__(self) -> int:
-        raise NotImplementedError
+        return len(self.records)
 
     def set_epoch(self, epoch: int) -> None:
         """Epoch used for integer indices (a loader from ``build_loader`` passes it itself)."""
-        raise NotImplementedError
+        self.epoch = epoch
+
+    def _view_cfgs(self) -> tuple[AugmentConfig | None, AugmentConfig | None]:
+        """(plain/rotated, strong) augmentation; None = unaugmented."""
+        if not (self.train and self.augment_cfg.enabled):
+            return None, None
+        return (self._weak_cfg if self.paired else self.augment_cfg), self.augment_cfg
 
     def __getitem__(self, key: int | tuple[int, int]) -> Sample:
         """Sample ``key`` = index, or ``(epoch, index)``."""
-        raise NotImplementedError
+        epoch, index = key if isinstance(key, tuple) else (self.epoch, key)
+        record = self.records[index]
+        seeds = np.random.SeedSequence([self.seed, epoch, index]).spawn(len(_STREAMS))
+        rngs = dict(zip(_STREAMS, (np.random.default_rng(s) for s in seeds), strict=True))
+        R, t = self._R[index], self._t[index]
+        opened = self.source.open(record, R, t)
+        jitter = draw_jitter(rngs["geometry"], self.data_cfg, self.train)
+        geoms = [view_geometry(R, t, opened.outline, jitter, self.camera, rotated=False)]
+        if self.rotated:
+            geoms.append(view_geometry(R, t, opened.outline, jitter, self.camera, rotated=True))
+        sources = opened.images(geoms, self.img_size)
+        pixels = [warp(src, g.image_to_input(self.img_size), self.img_size)
+                  for src, g in zip(sources, geoms, strict=True)]  # fmt: skip
+        targets = self._targets(geoms, opened.mask)
+        partner = self._partner(rngs["partner"])
+        plain_cfg, strong_cfg = self._view_cfgs()
+        sample: Sample = {"index": index, "filename": record.filename, "strong": None,
+                          "rotated": None, "theta_rad": None}  # fmt: skip
+        sample["plain"] = self._view(
+            pixels[0], geoms[0], targets[0], plain_cfg, rngs["plain"], partner
+        )
+        if self.paired:
+            sample["strong"] = self._view(pixels[0], geoms[0], targets[0], strong_cfg,
+                                          rngs["strong"], partner)  # fmt: skip
+        if self.rotated:
+            sample["rotated"] = self._view(pixels[1], geoms[1], targets[1], plain_cfg,
+                                           rngs["rotated"], partner)  # fmt: skip
+            sample["theta_rad"] = geoms[1].theta_rad
+        return sample
+
+    def _partner(self, rng: np.random.Generator) -> Callable[[], np.ndarray]:
+        """The FPM partner image, decoded only if a view's FPM fires."""
+        pool_size = len(self._extra) or len(self.records)
+        j = int(rng.integers(pool_size))
+        decoded: list[np.ndarray] = []
+
+        def get() -> np.ndarray:
+            if not decoded:
+                if self._extra:
+                    decoded.append(read_gray(self._extra[j], PARTNER_REDUCTION).pixels)
+                else:
+                    decoded.append(self.source.partner(self.records[j]))
+            return decoded[0]
+
+        return get
+
+    def _targets(self, geoms: list[ViewGeometry], mask) -> list[View]:
+        """Label, target and mask tensors of each view (float32)."""
+        R = torch.stack([g.R_cam_obj for g in geoms])
+        t = torch.stack([g.t_cam_obj for g in geoms])
+        crop = torch.stack([g.crop for g in geoms])
+        K, dist = self.camera.K.expand(len(geoms), 3, 3), self.camera.dist.expand(len(geoms), 5)
+        U, r6d = encode_pose(R, t, K, dist, crop, self.depth_ref_m, self.rotation_target)
+        out = []
+        for i, g in enumerate(geoms):
+            m = self.mask_size
+            if mask is None:
+                mask_t = torch.zeros(1, m, m)
+            else:
+                A = g.image_to_input(self.img_size)
+                mask_t = torch.from_numpy(mask_target(mask, A, self.img_size, m))[None]
+            view = {"crop": crop[i], "K": K[i], "dist": dist[i], "R_cam_obj": R[i],
+                    "t_cam_obj": t[i], "U": U[i], "r6d": r6d[i],
+                    "keypoints": keypoints_in_input(g, self.camera, self.img_size)}  # fmt: skip
+            view = {k: v.to(torch.float32) for k, v in view.items()}
+            view["mask"] = mask_t
+            view["has_mask"] = torch.tensor(mask is not None)
+            out.append(view)
+        return out
+
+    def _view(
+        self,
+        pixels: np.ndarray,
+        geom: ViewGeometry,
+        targets: View,
+        cfg: AugmentConfig | None,
+        rng: np.random.Generator,
+        partner: Callable[[], np.ndarray],
+    ) -> View:
+        image = pixels.astype(np.float32) / np.float32(255.0)
+        if cfg is None:
+            illum = neutral_illum_targets()
+        else:
+            box = geom.box_in_input(self.img_size)
+            image, illum = augment_view(image, box, cfg, rng, partner)
+        normalised = (image[None] - self._mean) / self._std  # (3, S, S)
+        return {**targets, "image": torch.from_numpy(normalised), "illum": torch.from_numpy(illum)}

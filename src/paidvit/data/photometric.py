@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 
 from ..config import AugmentConfig, TransformConfig
+from .fpm import fourier_amplitude_mix
 
 ILLUM_TARGET_NAMES: tuple[str, ...] = (
     "brightness", "contrast", "gamma", "gauss_noise", "iso_noise", "blur", "motion_blur",
@@ -229,3 +230,25 @@ def apply_photometric(
         out = transform(out, value, box, sub)
         applied[name] = value
     return np.clip(out, 0.0, 1.0).astype(np.float32, copy=False), applied
+
+
+def augment_view(
+    image: np.ndarray,
+    box: Box,
+    cfg: AugmentConfig,
+    rng: np.random.Generator,
+    partner: Callable[[], np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """FPM (with the image ``partner()`` returns, uint8) then :func:`apply_photometric`.
+
+    Returns the augmented ``(H, W)`` float32 image in [0, 1] and its illumination
+    targets ``(K,)`` (neutral when ``cfg.enabled`` is False).
+    """
+    fire = rng.uniform() < cfg.fpm.p
+    lam = float(rng.uniform(0.0, cfg.fpm.lambda_max))
+    applied: dict[str, float] = {}
+    if cfg.enabled and fire and lam > 0.0 and partner is not None:
+        image = fourier_amplitude_mix(image, partner(), lam, cfg.fpm.window)
+        applied["fpm"] = lam
+    image, more = apply_photometric(image, box, cfg, rng)
+    return image, illum_targets({**applied, **more})

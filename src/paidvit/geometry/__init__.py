@@ -21,6 +21,7 @@ from .crops import (
     crop_from_box,
     crop_to_input_affine,
     invert_affine,
+    resize_affine,
 )
 from .labels import pose_to_speedplus_label, speedplus_label_to_pose
 from .pose_encoding import (
@@ -73,6 +74,7 @@ __all__ = [
     "ray_rotation",
     "recover_pose",
     "recover_translation",
+    "resize_affine",
     "rot6d_to_rotmat",
     "rotmat_to_quat",
     "rotmat_to_rot6d",

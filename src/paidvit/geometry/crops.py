@@ -66,6 +66,19 @@ def crop_to_input_affine(crop: Tensor, out_size: int) -> Tensor:
     return torch.stack((row0, row1), dim=-2)
 
 
+def resize_affine(scale: Tensor) -> Tensor:
+    """Affine ``(..., 2, 3)`` from an image's pixels to the image resized by ``scale`` ``(...)``.
+
+    Pixel-centre convention: ``u' = (u + 0.5) · scale − 0.5``. ``scale = 1/r`` is the
+    pixel map of OpenCV's ``IMREAD_REDUCED_*_r`` decoding and of ``cv2.resize(INTER_AREA)``.
+    """
+    zero = torch.zeros_like(scale)
+    off = 0.5 * scale - 0.5
+    row0 = torch.stack((scale, zero, off), dim=-1)
+    row1 = torch.stack((zero, scale, off), dim=-1)
+    return torch.stack((row0, row1), dim=-2)
+
+
 def apply_affine(A: Tensor, uv: Tensor) -> Tensor:
     """Apply affines ``(..., 2, 3)`` to points ``(..., 2)``."""
     return (A[..., :2] @ uv.unsqueeze(-1)).squeeze(-1) + A[..., 2]

@@ -1,0 +1,279 @@
+"""Crop cache for GPU hosts: each image's padded target region, decoded and resampled once.
+
+``paidvit data cache ROOT --out CACHE`` writes, per split (folder name with ``/`` → ``_``)::
+
+    CACHE/meta.json                 size, region factor, camera, splits
+    CACHE/<split>/images.npy        uint8 (N, S, S)   the region around the target
+    CACHE/<split>/masks.npy         uint8 (N, S, S/8) the mask over the region, bit-packed
+    CACHE/<split>/thumbs.npy        uint8 (N, H/8, W/8) the whole image decoded at 1/8
+    CACHE/<split>/index.json        per record: file name, label, region, mask hull
+
+The region is a square centred on the target box, of side ``region × box side`` (default
+2.5: room for the training pad and shift and for the SE(2) view's rotated crop), stored
+at ``S`` pixels (default 512, about twice the 224 input). Training reads views from it
+with the same targets as from the raw files; a view whose footprint leaves the region
+falls back to the raw image, wide crops and FPM partners use the thumbnail (the same
+1/8 decode the raw path uses). Arrays are ``.npy`` memory maps: no decoding at all when
+training, at the cost of disk (about 0.3 MB per image at S = 512).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..errors import UserError
+from ..geometry import (
+    apply_affine,
+    crop_to_input_affine,
+    invert_affine,
+    resize_affine,
+    speedplus_label_to_pose,
+)
+from .checks import prepare_records
+from .images import (
+    MASK_THRESHOLD,
+    ImageSource,
+    mask_outline,
+    read_gray,
+    read_mask,
+    reduction_for,
+    warp,
+)
+from .sources import OpenedSample, RawSource, outline_of
+from .speedplus import Camera, SampleRecord, SpeedPlusRoot, canonical_split, open_speedplus
+from .views import Jitter, ViewGeometry, mask_outline_points, view_geometry
+
+logger = logging.getLogger(__name__)
+
+CACHE_VERSION = 1
+THUMB_REDUCTION = 8
+"""The thumbnail is the whole image decoded at 1/8 (as the raw path decodes FPM partners)."""
+_NO_JITTER = Jitter(1.0, (0.0, 0.0), False, 0.0)
+_FULL = resize_affine(torch.tensor(1.0, dtype=torch.float64))
+
+
+def _split_dir(split: str) -> str:
+    return canonical_split(split).replace("/", "_")
+
+
+def _camera_dict(camera: Camera) -> dict:
+    return {"K": camera.K.tolist(), "dist": camera.dist.tolist(),
+            "image_size": list(camera.image_size)}  # fmt: skip
+
+
+def _label_pose(record: SampleRecord) -> tuple[Tensor, Tensor]:
+    q = torch.tensor(record.q_wxyz, dtype=torch.float64)
+    return speedplus_label_to_pose(q, torch.tensor(record.t_cam_obj_m, dtype=torch.float64))
+
+
+def _cache_one(args: tuple[SampleRecord, Camera, int, float]) -> tuple:
+    """Region pixels, packed mask, thumbnail and index entry of one record."""
+    record, camera, size, factor = args
+    R_cam_obj, t_cam_obj = _label_pose(record)
+    mask = read_mask(record.mask_path) if record.mask_path is not None else None
+    hull = mask_outline(mask) if mask is not None else None
+    outline = outline_of(hull, record, R_cam_obj, t_cam_obj, camera)
+    box = view_geometry(R_cam_obj, t_cam_obj, outline, _NO_JITTER, camera, False).box
+    side = max(float(torch.maximum(box[2] - box[0], box[3] - box[1])) * factor, 1.0)
+    region = [float(box[0] + box[2]) / 2, float(box[1] + box[3]) / 2, side]
+    A = crop_to_input_affine(torch.tensor(region, dtype=torch.float64), size)
+    image = warp(read_gray(record.image_path, reduction_for(side, size)), A, size)
+    packed = np.zeros((size, (size + 7) // 8), np.uint8)
+    if mask is not None:
+        packed = np.packbits(warp(ImageSource(mask, _FULL), A, size) >= MASK_THRESHOLD, axis=-1)
+    entry = {"filename": record.filename, "entry": record.entry, "q": list(record.q_wxyz),
+             "t": list(record.t_cam_obj_m), "region": region, "has_mask": mask is not None,
+             "hull": None if hull is None else hull.tolist()}  # fmt: skip
+    return image, packed, read_gray(record.image_path, THUMB_REDUCTION).pixels, entry
+
+
+def _write_split(
+    records: list[SampleRecord],
+    camera: Camera,
+    folder: Path,
+    size: int,
+    factor: float,
+    workers: int,
+) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    w, h = camera.image_size
+    thumb_shape = (-(-h // THUMB_REDUCTION), -(-w // THUMB_REDUCTION))
+    n = len(records)
+    images = np.lib.format.open_memmap(folder / "images.npy", "w+", np.uint8, (n, size, size))
+    masks = np.lib.format.open_memmap(folder / "masks.npy", "w+", np.uint8,
+                                      (n, size, (size + 7) // 8))  # fmt: skip
+    thumbs = np.lib.format.open_memmap(folder / "thumbs.npy", "w+", np.uint8, (n, *thumb_shape))
+    jobs = [(r, camera, size, factor) for r in records]
+    index = []
+    with mp.get_context("spawn").Pool(workers) if workers > 1 else _InProcess() as pool:
+        for i, (image, packed, thumb, entry) in enumerate(pool.imap(_cache_one, jobs, 8)):
+            images[i], masks[i] = image, packed
+            thumbs[i, : thumb.shape[0], : thumb.shape[1]] = thumb
+            index.append(entry)
+    for array in (images, masks, thumbs):
+        array.flush()
+    (folder / "index.json").write_text(json.dumps(index))
+
+
+class _InProcess:
+    """A stand-in for a one-process pool."""
+
+    def __enter__(self) -> _InProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def imap(self, fn, items, chunksize=1):  # noqa: ARG002 (same signature as Pool.imap)
+        return map(fn, items)
+
+
+def build_crop_cache(
+    root: str | Path | SpeedPlusRoot,
+    out: str | Path,
+    *,
+    splits: list[str] | None = None,
+    size: int = 512,
+    region: float = 2.5,
+    workers: int = 1,
+    skip_bad: bool = False,
+) -> Path:
+    """Write a crop cache of the given splits (default: all present) into ``out``.
+
+    Args:
+        size: side S of the stored region, pixels.
+        region: the region's side as a multiple of the target box's longer side.
+        workers: processes decoding images.
+        skip_bad: leave out samples with problems (see :func:`prepare_records`) instead
+            of refusing; what was left out is written to ``out/skipped_samples.json``.
+    Returns:
+        The cache folder.
+    """
+    opened = root if isinstance(root, SpeedPlusRoot) else open_speedplus(root)
+    names = [canonical_split(s) for s in splits] if splits else opened.available_splits()
+    if size < 16 or region < 1.0:
+        raise UserError(f"cache: --size must be >= 16 and --region >= 1 (got {size}, {region})")
+    out = Path(out)
+    counts = {}
+    for split in names:
+        records = prepare_records(opened, split, skip_bad=skip_bad, run_dir=out)
+        logger.info("caching %s: %d images", split, len(records))
+        _write_split(records, opened.camera, out / _split_dir(split), size, region, workers)
+        counts[split] = len(records)
+    meta = {"version": CACHE_VERSION, "root": str(opened.root), "size": size, "region": region,
+            "thumb_reduction": THUMB_REDUCTION, "camera": _camera_dict(opened.camera),
+            "splits": counts}  # fmt: skip
+    (out / "meta.json").write_text(json.dumps(meta, indent=1))
+    return out
+
+
+def _covered(geom: ViewGeometry, out_size: int, region: Tensor, size: int, camera: Camera) -> bool:
+    """Whether the part of the view's footprint inside the image lies in the cached region
+    ``(cx, cy, L)`` stored at ``size`` pixels, with one stored pixel of margin."""
+    s = out_size - 0.5
+    corners = torch.tensor([[-0.5, -0.5], [s, -0.5], [-0.5, s], [s, s]], dtype=torch.float64)
+    foot = apply_affine(invert_affine(geom.image_to_input(out_size)), corners)  # (4, 2)
+    w, h = camera.image_size
+    lo = torch.maximum(foot.amin(0), torch.tensor([-0.5, -0.5], dtype=torch.float64))
+    hi = torch.minimum(foot.amax(0), torch.tensor([w - 0.5, h - 0.5], dtype=torch.float64))
+    if (hi <= lo).any():
+        return True  # the view sees nothing of the image: zeros either way
+    half = region[2] / 2 - region[2] / size
+    return bool(((lo >= region[:2] - half) & (hi <= region[:2] + half)).all())
+
+
+class CacheSource:
+    """Samples read from a crop cache (see the module docstring); raw files as fallback.
+
+    Raises :class:`UserError` when the cache was made for another camera, lacks a
+    record, or holds another label for it (a stale cache).
+    """
+
+    def __init__(
+        self, folder: str | Path, records: list[SampleRecord], camera: Camera, reduced_decode: bool
+    ) -> None:
+        self.folder = Path(folder)
+        meta_path = self.folder / "meta.json"
+        if not meta_path.is_file():
+            raise UserError(f"{meta_path}: not a crop cache (run `paidvit data cache`)")
+        meta = json.loads(meta_path.read_text())
+        if meta.get("version") != CACHE_VERSION:
+            raise UserError(f"{meta_path}: cache version {meta.get('version')}, expected "
+                            f"{CACHE_VERSION}; rebuild it")  # fmt: skip
+        if not np.allclose(np.asarray(meta["camera"]["K"]), camera.K.numpy(), rtol=1e-9) or \
+                tuple(meta["camera"]["image_size"]) != camera.image_size:  # fmt: skip
+            raise UserError(f"{meta_path}: the cache was made with another camera.json")
+        self.size, self.camera = int(meta["size"]), camera
+        self.raw = RawSource(camera, reduced_decode)
+        self._rows = self._lookup(records)
+        self._arrays: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def _lookup(self, records: list[SampleRecord]) -> dict[tuple[str, int], tuple[str, dict, int]]:
+        rows: dict[tuple[str, int], tuple[str, dict, int]] = {}
+        indexes: dict[str, dict[str, tuple[dict, int]]] = {}
+        for r in records:
+            d = _split_dir(r.domain)
+            if d not in indexes:
+                path = self.folder / d / "index.json"
+                if not path.is_file():
+                    raise UserError(f"{self.folder}: no cached split {r.domain!r}")
+                entries = json.loads(path.read_text())
+                indexes[d] = {e["filename"]: (e, i) for i, e in enumerate(entries)}
+            hit = indexes[d].get(r.filename)
+            if hit is None:
+                raise UserError(f"{self.folder}: {r.domain}/{r.filename} is not in the cache")
+            if hit[0]["q"] != list(r.q_wxyz) or hit[0]["t"] != list(r.t_cam_obj_m):
+                raise UserError(f"{self.folder}: {r.domain}/{r.filename}: cached label differs "
+                                "from the label file (stale cache; rebuild it)")  # fmt: skip
+            rows[r.key] = (d, hit[0], hit[1])
+        return rows
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_arrays": {}}  # memory maps are reopened in each worker
+
+    def _split_arrays(self, d: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if d not in self._arrays:
+            self._arrays[d] = tuple(np.load(self.folder / d / f"{name}.npy", mmap_mode="r")
+                                    for name in ("images", "masks", "thumbs"))  # fmt: skip
+        return self._arrays[d]
+
+    def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
+        d, entry, row = self._rows[record.key]
+        images, masks, thumbs = self._split_arrays(d)
+        hull = None if entry["hull"] is None else np.asarray(entry["hull"], dtype=np.float64)
+        outline = (mask_outline_points(hull) if hull is not None
+                   else outline_of(None, record, R_cam_obj, t_cam_obj, self.camera))  # fmt: skip
+        region = torch.tensor(entry["region"], dtype=torch.float64)
+        region_affine = crop_to_input_affine(region, self.size)
+        mask = None
+        if entry["has_mask"]:
+            bits = np.unpackbits(masks[row], axis=-1)[:, : self.size]
+            mask = ImageSource(bits * np.uint8(255), region_affine)
+        thumb = ImageSource(np.asarray(thumbs[row]), resize_affine(
+            torch.tensor(1.0 / THUMB_REDUCTION, dtype=torch.float64)))  # fmt: skip
+        cached = ImageSource(np.asarray(images[row]), region_affine)
+
+        def sources(geoms: list[ViewGeometry], out_size: int) -> list[ImageSource]:
+            out = []
+            for g in geoms:
+                if float(g.crop[2]) >= THUMB_REDUCTION * out_size and g.crop[2] > region[2]:
+                    out.append(thumb)
+                elif _covered(g, out_size, region, self.size, self.camera):
+                    out.append(cached)
+                else:
+                    logger.debug("%s: view leaves the cached region; raw decode", record.filename)
+                    out.append(self.raw.decode(record, [g], out_size))
+            return out
+
+        return OpenedSample(outline, mask, sources)
+
+    def partner(self, record: SampleRecord) -> np.ndarray:
+        d, _, row = self._rows[record.key]
+        return np.asarray(self._split_arrays(d)[2][row])

@@ -1,0 +1,97 @@
+"""``paidvit data check|show|cache``: validate a SPEED+ root, draw samples, build a crop cache."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..config_cli import add_set_argument
+
+
+def _check(args: argparse.Namespace) -> int:
+    from .checks import check_dataset
+
+    report = check_dataset(args.root, args.splits or None, decode=not args.headers_only,
+                           workers=args.workers)  # fmt: skip
+    print(report.summary(max_problems=args.max_problems))
+    return 0 if report.ok else 1
+
+
+def _show(args: argparse.Namespace) -> int:
+    from ..config import load_config
+    from ..errors import UserError
+    from ..models import VitBackbone, backbone_mean_std
+    from .checks import prepare_records
+    from .dataset import PoseDataset
+    from .show import write_sample_grid
+    from .speedplus import open_speedplus
+
+    cfg = load_config(args.config, args.overrides)
+    root = open_speedplus(args.root)
+    records = prepare_records(root, args.split, skip_bad=args.skip_bad)
+    mean, std = backbone_mean_std(cfg.model.backbone)
+    patch = VitBackbone(cfg.model.backbone).patch_size
+    dataset = PoseDataset(
+        records, root.camera, data_cfg=cfg.data, augment_cfg=cfg.augment,
+        img_size=cfg.model.backbone.img_size, patch_size=patch, mean=mean, std=std,
+        train=not args.eval, seed=args.seed, rotation_target=cfg.model.rotation_target,
+        depth_ref_m=cfg.model.depth_ref_m, cache=args.cache,
+    )  # fmt: skip
+    if args.n < 1:
+        raise UserError("--n must be at least 1")
+    indices = [i % len(dataset) for i in range(args.n)]
+    print(write_sample_grid(dataset, indices, args.out))
+    return 0
+
+
+def _cache(args: argparse.Namespace) -> int:
+    from .cache import build_crop_cache
+
+    out = build_crop_cache(
+        args.root, args.out, splits=args.splits or None, size=args.size, region=args.region,
+        workers=args.workers, skip_bad=args.skip_bad,
+    )  # fmt: skip
+    print(out)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("data", help="check a SPEED+ dataset, draw samples, cache crops")
+    sub = parser.add_subparsers(dest="data_command", metavar="ACTION")
+    sub.required = True
+
+    check = sub.add_parser("check", help="validate images, masks and labels of a SPEED+ root")
+    check.add_argument("root", help="SPEED+ root (with camera.json)")
+    check.add_argument("--splits", nargs="*", help="splits to check (default: all present)")
+    check.add_argument(
+        "--headers-only",
+        action="store_true",
+        help="read image headers only (fast; misses truncated files, empty masks)",
+    )
+    check.add_argument("--workers", type=int, default=4, help="reader threads")
+    check.add_argument("--max-problems", type=int, default=50, help="problems to print")
+    check.set_defaults(func=_check)
+
+    show = sub.add_parser("show", help="draw augmented crops with their labels into a grid")
+    show.add_argument("root", help="SPEED+ root")
+    show.add_argument("--config", help="YAML config (default: schema defaults, i.e. G3)")
+    add_set_argument(show)
+    show.add_argument("--split", default="train", help="split to draw from (default: train)")
+    show.add_argument("--n", type=int, default=16, help="number of samples")
+    show.add_argument("--seed", type=int, default=0)
+    show.add_argument("--eval", action="store_true", help="test-time crops, no augmentation")
+    show.add_argument("--cache", help="read from this crop cache")
+    show.add_argument("--skip-bad", action="store_true", help="leave out samples with problems")
+    show.add_argument("--out", required=True, help="output image (.png or .jpg)")
+    show.set_defaults(func=_show)
+
+    cache = sub.add_parser("cache", help="store each image's padded crop region for fast loading")
+    cache.add_argument("root", help="SPEED+ root")
+    cache.add_argument("--out", required=True, help="cache folder")
+    cache.add_argument("--splits", nargs="*", help="splits to cache (default: all present)")
+    cache.add_argument("--size", type=int, default=512, help="stored region side in pixels")
+    cache.add_argument(
+        "--region", type=float, default=2.5, help="region side as a multiple of the target box side"
+    )
+    cache.add_argument("--workers", type=int, default=1, help="decoding processes")
+    cache.add_argument("--skip-bad", action="store_true", help="leave out samples with problems")
+    cache.set_defaults(func=_cache)

@@ -1,0 +1,134 @@
+"""Image and mask decoding, the one warp per view, and the target outline from a mask.
+
+An :class:`ImageSource` is a decoded array together with the affine that maps
+full-image pixels onto its pixels: a full decode (identity), a reduced-scale JPEG decode
+(``cv2.IMREAD_REDUCED_GRAYSCALE_r``, pixel map ``u' = (u + 0.5)/r − 0.5``) or a crop
+cache region. :func:`warp` composes the view's full-image → input affine with the
+source's inverse, so every view is resampled exactly once from whatever was decoded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from PIL import Image
+from torch import Tensor
+
+from ..errors import UserError
+from ..geometry import compose_affine, invert_affine, resize_affine
+
+REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
+"""Decoding scale denominators OpenCV supports for JPEG (libjpeg DCT scaling)."""
+_READ_FLAGS = {
+    1: cv2.IMREAD_GRAYSCALE,
+    2: cv2.IMREAD_REDUCED_GRAYSCALE_2,
+    4: cv2.IMREAD_REDUCED_GRAYSCALE_4,
+    8: cv2.IMREAD_REDUCED_GRAYSCALE_8,
+}
+MASK_THRESHOLD = 128
+"""Mask pixels ≥ this are foreground (SPEC §3)."""
+
+
+@dataclass(frozen=True)
+class ImageSource:
+    """Decoded pixels and where they sit in the full image.
+
+    Attributes:
+        pixels: ``(h, w)`` uint8 grayscale (or a 0/255 mask).
+        from_image: ``(2, 3)`` float64 affine, full-image pixels → ``pixels`` coordinates.
+    """
+
+    pixels: np.ndarray
+    from_image: Tensor
+
+
+def reduction_for(min_crop_side_px: float, out_size: int) -> int:
+    """The largest decoding reduction r that still gives ≥ 1 decoded pixel per input pixel.
+
+    A crop of side ``s`` resampled to ``out_size`` needs ``s / r ≥ out_size``.
+    """
+    return max(r for r in REDUCTIONS if r == 1 or r * out_size <= min_crop_side_px)
+
+
+def read_gray(path: Path, reduction: int = 1) -> ImageSource:
+    """Decode a grayscale image at ``1/reduction`` scale; :class:`UserError` if unreadable."""
+    pixels = cv2.imread(str(path), _READ_FLAGS[reduction])
+    if pixels is None:
+        raise UserError(f"{path}: missing or unreadable image")
+    scale = torch.tensor(1.0 / reduction, dtype=torch.float64)
+    return ImageSource(pixels, resize_affine(scale))
+
+
+def read_mask(path: Path) -> np.ndarray:
+    """A mask file as a ``(H, W)`` uint8 array of 0 and 255 (binarised at 128)."""
+    raw = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if raw is None:
+        raise UserError(f"{path}: missing or unreadable mask")
+    return np.where(raw >= MASK_THRESHOLD, np.uint8(255), np.uint8(0))
+
+
+def image_size_from_header(path: Path, decode: bool = False) -> tuple[int, int]:
+    """``(W, H)`` of an image from its header; with ``decode`` also decode it (at 1/8 for
+    JPEG) to catch truncated or corrupt files. Raises :class:`UserError` if unreadable."""
+    try:
+        with Image.open(path) as im:
+            size = im.size
+            if decode:
+                im.draft("L", (max(1, size[0] // 8), max(1, size[1] // 8)))
+                im.load()
+    except FileNotFoundError:
+        raise UserError(f"{path}: file missing") from None
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise UserError(f"{path}: unreadable image ({exc})") from None
+    return size
+
+
+def mask_outline(mask: np.ndarray) -> np.ndarray | None:
+    """Convex hull ``(N, 2)`` float64 of the foreground pixel centres, or None if empty.
+
+    Built from the leftmost and rightmost foreground pixel of each row: every extreme
+    point of the mask in any direction is among them, so the hull gives the exact box of
+    the mask in any rotated frame.
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    band = mask[rows] > 0  # (R, W)
+    left = band.argmax(axis=1)
+    right = band.shape[1] - 1 - band[:, ::-1].argmax(axis=1)
+    points = np.concatenate((np.stack((left, rows), 1), np.stack((right, rows), 1)))
+    hull = cv2.convexHull(points.astype(np.float32)).reshape(-1, 2)
+    return hull.astype(np.float64)
+
+
+def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray:
+    """Resample ``source`` into a square ``(out_size, out_size)`` uint8 image.
+
+    Args:
+        source: decoded pixels and their full-image affine.
+        image_to_out: ``(2, 3)`` float64 affine from full-image pixels to output pixels.
+    Pixels outside the decoded array are 0. Bilinear interpolation.
+    """
+    M = compose_affine(image_to_out, invert_affine(source.from_image))
+    return cv2.warpAffine(
+        source.pixels, M.numpy(), (out_size, out_size), flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+    )  # fmt: skip
+
+
+def mask_target(
+    mask: ImageSource, image_to_input: Tensor, in_size: int, out_size: int
+) -> np.ndarray:
+    """The ``(out_size, out_size)`` float32 {0, 1} mask target of a view.
+
+    The mask is warped with the view's image affine to the input size, then area-averaged
+    down to ``out_size`` and binarised at half coverage (a plain warp to the small size
+    would point-sample and alias). Same pixel map as warping straight to ``out_size``.
+    """
+    fine = warp(mask, image_to_input, in_size)
+    coarse = cv2.resize(fine, (out_size, out_size), interpolation=cv2.INTER_AREA)
+    return (coarse >= MASK_THRESHOLD).astype(np.float32)

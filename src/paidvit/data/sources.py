@@ -1,0 +1,97 @@
+"""Where a sample's pixels come from: the raw SPEED+ files (this module) or a crop cache.
+
+A source opens one record and gives the target outline, the mask (as an
+:class:`~paidvit.data.images.ImageSource`) and, once the views' crops are known, the
+image to warp each view from. The raw source decodes the JPEG once per sample at the
+largest reduction that every view's crop allows (``data.reduced_decode``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..geometry import resize_affine
+from .fpm import PARTNER_REDUCTION
+from .images import ImageSource, mask_outline, read_gray, read_mask, reduction_for
+from .speedplus import Camera, SampleRecord
+from .views import Outline, ViewGeometry, keypoint_outline, mask_outline_points
+
+logger = logging.getLogger(__name__)
+
+_FULL = resize_affine(torch.tensor(1.0, dtype=torch.float64))
+
+
+@dataclass
+class OpenedSample:
+    """One record, opened.
+
+    Attributes:
+        outline: the target outline in full-image pixels.
+        mask: the binarised mask (0/255) or None when the record has none.
+        images: ``(views, out_size) → one ImageSource per view`` to warp it from.
+    """
+
+    outline: Outline
+    mask: ImageSource | None
+    images: Callable[[list[ViewGeometry], int], list[ImageSource]]
+
+
+class SampleSource(Protocol):
+    def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
+        """Open a record whose label pose is ``(R_cam_obj (3, 3), t_cam_obj (3,))``."""
+        ...
+
+    def partner(self, record: SampleRecord) -> np.ndarray:
+        """The record's whole image at 1/8 scale (uint8), for FPM."""
+        ...
+
+
+def outline_of(
+    hull: np.ndarray | None,
+    record: SampleRecord,
+    R_cam_obj: Tensor,
+    t_cam_obj: Tensor,
+    camera: Camera,
+) -> Outline:
+    """The mask hull's outline, or the keypoints' (warning once if a mask is empty)."""
+    if hull is not None:
+        return mask_outline_points(hull)
+    if record.mask_path is not None:
+        logger.warning("%s: empty mask; box taken from the keypoints", record.mask_path)
+    return keypoint_outline(R_cam_obj, t_cam_obj, camera)
+
+
+class RawSource:
+    """Samples decoded from the SPEED+ files."""
+
+    def __init__(self, camera: Camera, reduced_decode: bool) -> None:
+        self.camera = camera
+        self.reduced_decode = reduced_decode
+
+    def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
+        mask = read_mask(record.mask_path) if record.mask_path is not None else None
+        hull = mask_outline(mask) if mask is not None else None
+        outline = outline_of(hull, record, R_cam_obj, t_cam_obj, self.camera)
+        mask_source = ImageSource(mask, _FULL) if mask is not None else None
+
+        def images(geoms: list[ViewGeometry], out_size: int) -> list[ImageSource]:
+            return [self.decode(record, geoms, out_size)] * len(geoms)
+
+        return OpenedSample(outline, mask_source, images)
+
+    def decode(self, record: SampleRecord, geoms: list[ViewGeometry], out_size: int) -> ImageSource:
+        """The image decoded once, at the largest reduction all the views allow."""
+        r = 1
+        if self.reduced_decode:
+            r = reduction_for(min(float(g.crop[2]) for g in geoms), out_size)
+        return read_gray(record.image_path, r)
+
+    def partner(self, record: SampleRecord) -> np.ndarray:
+        return read_gray(record.image_path, PARTNER_REDUCTION).pixels

@@ -1,0 +1,190 @@
+"""Where each view's crop is: target box, training jitter, wide crops, the SE(2) view (SPEC §4).
+
+All geometry comes from :mod:`paidvit.geometry`; this module only decides the crops.
+Everything is float64 torch, for one sample.
+
+* The target **outline** is the convex hull of the mask's foreground pixel centres
+  (``half_pixel = 0.5``: the box reaches the pixel edges), or else the 11 Tango
+  keypoints and the body origin projected with distortion and clamped to the image.
+* The **box** of a view is the bounding box of the outline in that view's frame
+  (clipped to the image for the unrotated view).
+* **Jitter** (training): the crop side is ``pad · b`` with ``pad ~ U(train_pad_min,
+  train_pad_max)``, ``b`` the box's longer side, and its centre moves by
+  ``U(−jitter_shift, jitter_shift) · b`` on each axis. At test time ``pad = data.pad``.
+* A **wide** crop (probability ``wide_crop_prob``) covers the whole image: centred on
+  the image centre (``((W − 1)/2, (H − 1)/2)``, mapped into the view's frame), side
+  ``max(W, H)``.
+* The **rotated** view turns the full image by θ about the principal point
+  (:func:`~paidvit.geometry.se2_image_affine`), its labels are
+  :func:`~paidvit.geometry.se2_rotate_pose`, and its crop is taken around the box of
+  the rotated outline with the same pad and shift fractions as the plain view.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..config import DataConfig
+from ..constants import MAX_FIELD_TAN, TANGO_KEYPOINTS_M
+from ..geometry import (
+    apply_affine,
+    box_from_points,
+    compose_affine,
+    crop_from_box,
+    crop_to_input_affine,
+    project_points,
+    se2_image_affine,
+    se2_rotate_pose,
+)
+from .speedplus import Camera
+
+_KEYPOINTS_AND_ORIGIN = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
+_IDENTITY = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=torch.float64)
+
+
+@dataclass(frozen=True)
+class Outline:
+    """Points ``(N, 2)`` float64 in full-image pixels that bound the target."""
+
+    points: Tensor
+    half_pixel: float
+    from_mask: bool
+
+
+@dataclass(frozen=True)
+class Jitter:
+    """One sample's random crop choices (all neutral at test time)."""
+
+    pad: float
+    shift: tuple[float, float]
+    wide: bool
+    theta_rad: float
+
+
+@dataclass(frozen=True)
+class ViewGeometry:
+    """One view's crop, frame and label pose.
+
+    Attributes:
+        crop: ``(3,)`` ``(crop_cx, crop_cy, s)`` in the view's full-image pixels.
+        image_to_view: ``(2, 3)`` full-image → view-frame pixels (identity or SE(2)).
+        R_cam_obj: ``(3, 3)`` and t_cam_obj: ``(3,)`` metres, the view's label pose.
+        box: ``(4,)`` the target box in the view frame.
+        theta_rad: the in-plane angle of the view (0 for the plain view).
+    """
+
+    crop: Tensor
+    image_to_view: Tensor
+    R_cam_obj: Tensor
+    t_cam_obj: Tensor
+    box: Tensor
+    theta_rad: float = 0.0
+
+    def image_to_input(self, out_size: int) -> Tensor:
+        """``(2, 3)`` affine from full-image pixels to this view's input pixels."""
+        return compose_affine(crop_to_input_affine(self.crop, out_size), self.image_to_view)
+
+    def box_in_input(self, out_size: int) -> tuple[float, float, float, float]:
+        corners = self.box.view(2, 2)
+        x1, y1, x2, y2 = apply_affine(crop_to_input_affine(self.crop, out_size), corners).flatten()
+        return float(x1), float(y1), float(x2), float(y2)
+
+
+def points_in_input(
+    points_obj: Tensor,
+    R_cam_obj: Tensor,
+    t_cam_obj: Tensor,
+    K: Tensor,
+    dist: Tensor,
+    crop: Tensor,
+    out_size: int,
+) -> Tensor:
+    """Body-frame points ``(N, 3)`` seen with poses ``(..., 3, 3)``, ``(..., 3)`` through
+    ``K (..., 3, 3)``, ``dist (..., 5)`` → input pixels ``(..., N, 2)`` of ``crop (..., 3)``."""
+    x_cam = points_obj @ R_cam_obj.transpose(-1, -2) + t_cam_obj[..., None, :]  # (..., N, 3)
+    uv = project_points(x_cam, K[..., None, :, :], dist[..., None, :])
+    return apply_affine(crop_to_input_affine(crop, out_size)[..., None, :, :], uv)
+
+
+def keypoint_outline(R_cam_obj: Tensor, t_cam_obj: Tensor, camera: Camera) -> Outline:
+    """The 11 Tango keypoints and the body origin projected (with distortion), clamped to
+    the image. Points more than :data:`MAX_FIELD_TAN` off axis are first pulled back to
+    it along their direction, so that they land on the right image border."""
+    x_cam = _KEYPOINTS_AND_ORIGIN @ R_cam_obj.T + t_cam_obj  # (12, 3), z > 0
+    tan = x_cam[:, :2].norm(dim=-1) / x_cam[:, 2]
+    shrink = (MAX_FIELD_TAN / tan.clamp_min(1e-12)).clamp(max=1.0)
+    x_cam = torch.cat((x_cam[:, :2] * shrink[:, None], x_cam[:, 2:]), dim=-1)
+    uv = project_points(x_cam, camera.K, camera.dist)  # (12, 2)
+    w, h = camera.image_size
+    lo = torch.tensor([-0.5, -0.5], dtype=uv.dtype)
+    hi = torch.tensor([w - 0.5, h - 0.5], dtype=uv.dtype)
+    return Outline(torch.minimum(torch.maximum(uv, lo), hi), 0.0, from_mask=False)
+
+
+def mask_outline_points(hull: np.ndarray) -> Outline:
+    """An outline from :func:`paidvit.data.images.mask_outline`'s hull ``(N, 2)``."""
+    return Outline(torch.from_numpy(hull), 0.5, from_mask=True)
+
+
+def outline_box(outline: Outline, image_to_view: Tensor, theta_rad: float) -> Tensor:
+    """Box ``(4,)`` of the outline in a view frame; a mask pixel's square turned by θ
+    reaches ``½(|cos θ| + |sin θ|)`` beyond its centre."""
+    pts = apply_affine(image_to_view, outline.points)
+    margin = outline.half_pixel * (abs(math.cos(theta_rad)) + abs(math.sin(theta_rad)))
+    lo, hi = pts.amin(0) - margin, pts.amax(0) + margin
+    return torch.cat((lo, hi))
+
+
+def draw_jitter(rng: np.random.Generator, cfg: DataConfig, train: bool) -> Jitter:
+    """The crop choices of one sample. Every number is drawn even when unused, so turning
+    one option on or off leaves the others' draws unchanged."""
+    wide = rng.uniform() < cfg.wide_crop_prob
+    pad = rng.uniform(cfg.train_pad_min, cfg.train_pad_max)
+    shift = rng.uniform(-cfg.jitter_shift, cfg.jitter_shift, size=2)
+    theta = math.radians(rng.uniform(-cfg.se2_max_deg, cfg.se2_max_deg))
+    if not train:
+        return Jitter(cfg.pad, (0.0, 0.0), False, 0.0)
+    return Jitter(float(pad), (float(shift[0]), float(shift[1])), bool(wide), theta)
+
+
+def _crop(box: Tensor, jitter: Jitter, wide_centre: Tensor, wide_side: float) -> Tensor:
+    if jitter.wide:
+        return torch.cat((wide_centre, torch.tensor([wide_side], dtype=torch.float64)))
+    side = torch.maximum(box[2] - box[0], box[3] - box[1])
+    crop = crop_from_box(box, jitter.pad)
+    shift = torch.tensor(jitter.shift, dtype=torch.float64) * side
+    return torch.cat((crop[:2] + shift, crop[2:]))
+
+
+def view_geometry(
+    R_cam_obj: Tensor,
+    t_cam_obj: Tensor,
+    outline: Outline,
+    jitter: Jitter,
+    camera: Camera,
+    rotated: bool,
+) -> ViewGeometry:
+    """The plain view (``rotated=False``) or the SE(2) view (θ = ``jitter.theta_rad``)."""
+    w, h = camera.image_size
+    centre = torch.tensor([(w - 1) / 2, (h - 1) / 2], dtype=torch.float64)
+    if not rotated:
+        box = box_from_points(outline_box(outline, _IDENTITY, 0.0).view(2, 2), (w, h))
+        crop = _crop(box, jitter, centre, float(max(w, h)))
+        return ViewGeometry(crop, _IDENTITY, R_cam_obj, t_cam_obj, box, 0.0)
+    theta = torch.tensor(jitter.theta_rad, dtype=torch.float64)
+    A = se2_image_affine(camera.K, theta)
+    R, t = se2_rotate_pose(R_cam_obj, t_cam_obj, theta)
+    box = outline_box(outline, A, jitter.theta_rad)
+    crop = _crop(box, jitter, apply_affine(A, centre), float(max(w, h)))
+    return ViewGeometry(crop, A, R, t, box, jitter.theta_rad)
+
+
+def keypoints_in_input(geom: ViewGeometry, camera: Camera, out_size: int) -> Tensor:
+    """The Tango keypoints ``(11, 2)`` projected with the view's label pose, input pixels."""
+    return points_in_input(_KEYPOINTS_AND_ORIGIN[:-1], geom.R_cam_obj, geom.t_cam_obj, camera.K,
+                           camera.dist, geom.crop, out_size)  # fmt: skip
