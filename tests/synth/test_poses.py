@@ -13,7 +13,7 @@ from paidvit.synth import (
     keypoints_inside,
     speedplus_camera,
 )
-from paidvit.synth.poses import _uniform_rotations
+from paidvit.synth.poses import uniform_rotations
 
 CAM = speedplus_camera((640, 400))
 
@@ -42,7 +42,7 @@ def test_uniform_sampler_keeps_the_target_in_view_at_2_to_10_m():
 
 def test_uniform_rotations_are_uniform_on_so3():
     rng = np.random.default_rng(1)
-    R = _uniform_rotations(rng, 3000)
+    R = uniform_rotations(rng, 3000)
     # for the Haar measure E[R] = 0 and the rotation angle has density (1 - cos θ)/π
     assert np.abs(R.mean(axis=0)).max() < 0.06
     angle = np.linalg.norm(Rotation.from_matrix(R).as_rotvec(), axis=1)

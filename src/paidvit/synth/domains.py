@@ -25,6 +25,8 @@ from typing import Literal
 
 import numpy as np
 
+from .poses import uniform_rotations
+
 Domain = Literal["synthetic", "lightbox", "sunlamp"]
 DOMAIN_NAMES: tuple[str, ...] = ("synthetic", "lightbox", "sunlamp")
 MAX_FILL_LIGHTS = 4
@@ -101,11 +103,6 @@ def random_direction(rng: np.random.Generator) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def _random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
-    return q * np.sign(np.linalg.det(q))
-
-
 def _fills(dirs: list[np.ndarray], intensity: list[float]) -> tuple[np.ndarray, np.ndarray]:
     d = np.zeros((MAX_FILL_LIGHTS, 3))
     i = np.zeros(MAX_FILL_LIGHTS)
@@ -122,7 +119,7 @@ def _earth(rng: np.random.Generator) -> Earth:
     nadir = np.array(
         (np.sin(off_axis) * np.cos(phi), np.sin(off_axis) * np.sin(phi), np.cos(off_axis))
     )
-    return Earth(centre=(1.0 + altitude) * nadir, rotation=_random_rotation(rng))
+    return Earth(centre=(1.0 + altitude) * nadir, rotation=uniform_rotations(rng, 1)[0])
 
 
 def _front_lit_direction(rng: np.random.Generator, max_z: float = 0.3) -> np.ndarray:

@@ -86,13 +86,13 @@ def _origin_positions(
     return distance * ray / np.linalg.norm(ray, axis=1, keepdims=True), usable
 
 
-def _uniform_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+def uniform_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     """``(n, 3, 3)`` rotations uniform on SO(3) (normalised Gaussian quaternions)."""
     q = rng.standard_normal((n, 4))
     return geometry.quat_to_rotmat(torch.from_numpy(q)).numpy()
 
 
-def _first_acceptable(sampler, rng, camera, draw) -> tuple[np.ndarray, np.ndarray]:
+def _first_acceptable(sampler, camera, draw) -> tuple[np.ndarray, np.ndarray]:
     """The first of batches of candidates ``draw() -> (R, t, usable)`` with enough keypoints."""
     for _ in range(MAX_TRIES // BATCH):
         R, t, usable = draw()
@@ -123,9 +123,9 @@ class UniformPoseSampler:
     ) -> tuple[np.ndarray, np.ndarray]:
         def draw():
             t, usable = _origin_positions(rng, camera, self.distance_m, self.centre_fraction)
-            return _uniform_rotations(rng, BATCH), t, usable
+            return uniform_rotations(rng, BATCH), t, usable
 
-        return _first_acceptable(self, rng, camera, draw)
+        return _first_acceptable(self, camera, draw)
 
 
 @dataclass(frozen=True)
@@ -176,4 +176,4 @@ class CorridorPoseSampler:
             R = geometry.apparent_to_camera(self._apparent_rotations(rng), torch.from_numpy(t))
             return R.numpy(), t, usable
 
-        return _first_acceptable(self, rng, camera, draw)
+        return _first_acceptable(self, camera, draw)
