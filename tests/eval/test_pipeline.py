@@ -7,8 +7,8 @@ import json
 import pytest
 
 from paidvit.cli import main
-from paidvit.eval.predictions import read_predictions_csv
-from paidvit.eval.tables import read_table, results_table
+from paidvit.eval.predictions import read_predictions_csv, write_predictions_csv
+from paidvit.eval.tables import read_table, results_table, write_tables
 
 HIL = ("lightbox", "sunlamp")
 
@@ -105,11 +105,16 @@ def test_mask_boxes_record_the_localisation(tiny_checkpoint, speedplus_mini, tmp
 
 
 def test_report_command_rebuilds_from_the_recorded_checkpoint_and_data(evaluation, tmp_path):
-    argv = ["report", "--eval", str(evaluation), "--out", str(tmp_path), "--no-gradcam",
-            "--no-progress"]  # fmt: skip
+    """``paidvit report`` on an evaluation folder (here cut down to lightbox, for speed)."""
+    table = read_table(evaluation / "metrics.json")
+    lightbox = [p for p in read_predictions_csv(evaluation / "predictions.csv")
+                if p.domain == "lightbox"]  # fmt: skip
+    write_tables(results_table(lightbox, table["meta"]), tmp_path)
+    write_predictions_csv(tmp_path / "predictions.csv", lightbox)
+    argv = ["report", "--eval", str(tmp_path), "--no-gradcam", "--no-progress"]
     assert main(argv) == 0
-    html = (tmp_path / "index.html").read_text(encoding="utf-8")
-    assert read_table(evaluation / "metrics.json")["meta"]["checkpoint"] in html
+    html = (tmp_path / "report" / "index.html").read_text(encoding="utf-8")
+    assert table["meta"]["checkpoint"] in html
     assert 'src="figures/lightbox_worst_maps.png"' in html
-    overlays = sorted(p.name for p in (tmp_path / "figures").glob("*_overlay.png"))
-    assert len(overlays) == 9 and "lightbox_worst_overlay.png" in overlays
+    overlays = sorted(p.name for p in (tmp_path / "report" / "figures").glob("*_overlay.png"))
+    assert overlays == [f"lightbox_{kind}_overlay.png" for kind in ("best", "median", "worst")]

@@ -34,7 +34,10 @@ _EXPORTS: dict[str, str] = {
     "predict_domain": "runner",
     "pose_gradcam": "gradcam",
     "build_report": "report",
-    "ablation_table": "ablation",
+    "run_ablation": "ablation",
+    "ablation_markdown": "ablation",
+    "evaluate_checkpoint": "evaluation",
+    "EvalOptions": "evaluation",
 }
 
 __all__ = sorted(_EXPORTS)

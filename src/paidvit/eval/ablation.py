@@ -21,11 +21,11 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, config_to_dict, load_config
+from ..config import Config, config_from_dict, config_to_dict, load_config
 from ..errors import UserError
 from .evaluation import EvalOptions, checkpoint_identity, evaluate_checkpoint
 from .tables import markdown_table, read_table
@@ -118,8 +118,6 @@ def _reused_run(run_dir: Path, config: str, stage_cfg: Config, name: str) -> Pat
     from ..train import load_checkpoint
 
     ckpt_path = _checkpoint(run_dir, name)
-    from ..config import config_from_dict
-
     run_cfg = config_from_dict(load_checkpoint(ckpt_path)["config"])
     difference = protocol_difference(run_cfg, stage_cfg)
     if difference:
@@ -148,11 +146,6 @@ def _stage_table(ckpt: Path, data_root: str, eval_dir: Path, options: EvalOption
             return table, [existing]
     result = evaluate_checkpoint(ckpt, data_root, eval_dir, options)
     return result.table, result.paths
-
-
-def ablation_table(stages: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """``{"stages": [...]}``: per stage its name, config, description and per-domain table."""
-    return {"stages": list(stages)}
 
 
 def ablation_markdown(table: dict[str, Any]) -> str:
@@ -191,7 +184,7 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
             ckpt = _reused_run(Path(options.runs[i]), config, stage_cfg, options.checkpoint_name)
         else:
             ckpt = _trained_run(out_dir / "runs" / name.lower(), stage_cfg, options.checkpoint_name)
-        eval_options = EvalOptions(**{**options.eval.__dict__, "domains": options.domains})
+        eval_options = replace(options.eval, domains=options.domains)
         metrics, written = _stage_table(ckpt, data_root, out_dir / name.lower(), eval_options)
         paths += written
         stages.append(
@@ -203,7 +196,7 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
                 "metrics": metrics,
             }
         )
-    table = ablation_table(stages)
+    table = {"stages": stages}  # each: stage, config, description, checkpoint, metrics
     markdown = ablation_markdown(table)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "ablation.json").write_text(json.dumps(table, indent=2) + "\n")

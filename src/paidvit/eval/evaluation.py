@@ -30,10 +30,10 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class EvalOptions:
-    """What to evaluate and how; None means the checkpoint config's ``eval``/``data`` value."""
+    """What to evaluate and how; a None means the checkpoint config's ``eval``/``data`` value."""
 
     domains: Sequence[str] | None = None
-    use_ema: bool | None = None
+    use_ema: bool = True
     device: str = "auto"
     batch_size: int | None = None
     num_workers: int | None = None
@@ -112,9 +112,10 @@ def evaluate_checkpoint(
     root = open_speedplus(data_root)
     if options.domains:  # fail on a bad domain before loading the model
         resolve_domains(root, options.domains, ())
-    ckpt_path = checkpoint_file(checkpoint)
-    use_ema = True if options.use_ema is None else options.use_ema
-    model, cfg, extra = load_model_from_checkpoint(ckpt_path, use_ema=use_ema, device=device)
+    ckpt_path = checkpoint_file(checkpoint).resolve()
+    model, cfg, extra = load_model_from_checkpoint(
+        ckpt_path, use_ema=options.use_ema, device=device
+    )
     domains = resolve_domains(root, options.domains, cfg.eval.domains)
     box_source = make_box_source(model, cfg, options)
     settings = EvalSettings(
@@ -138,7 +139,7 @@ def evaluate_checkpoint(
         "paidvit_version": extra.get("paidvit_version"),
         "git_sha": extra.get("git_sha"),
         "device": str(device),
-        "seconds": round(time.perf_counter() - start, 2),
+        "predict_seconds": round(time.perf_counter() - start, 2),
     }
     table = results_table(predictions, meta)
     out_dir = Path(out_dir)

@@ -53,6 +53,15 @@ class PoseOverlay:
     E_t_m: float
 
 
+DISPLAY_PERCENTILE = 99.5
+"""Grey images are shown from black to this percentile (dark space images stay readable)."""
+
+
+def display_max(image: np.ndarray, full_scale: float) -> float:
+    """Upper display limit: :data:`DISPLAY_PERCENTILE` of ``image``, at least 5 % of full scale."""
+    return max(float(np.percentile(image, DISPLAY_PERCENTILE)), 0.05 * full_scale)
+
+
 def project_body_points(
     points_obj: np.ndarray,
     R_cam_obj: np.ndarray,
@@ -95,7 +104,8 @@ def overlay_figure(case: PoseOverlay, pad: float = 1.6) -> Figure:
     """Zoom on the target; wireframe and axes of the label (solid) and the prediction (dashed)."""
     fig = Figure(figsize=(4.2, 4.4), dpi=100)
     ax = fig.add_subplot(facecolor="black")  # outside the image reads as black, as in a crop
-    ax.imshow(case.image, cmap="gray", vmin=0, vmax=255, interpolation="bilinear")
+    ax.imshow(case.image, cmap="gray", vmin=0, vmax=display_max(case.image, 255.0),
+              interpolation="bilinear")  # fmt: skip
     kp_gt, ax_gt = _overlay_points(case.R_gt, case.t_gt, case.K, case.dist)
     kp_pr, ax_pr = _overlay_points(case.R_pred, case.t_pred, case.K, case.dist)
     _draw_pose(ax, kp_gt, ax_gt, "-", GT_COLOUR, "ground truth")
@@ -242,7 +252,8 @@ class TokenMaps:
 
 def _heat_panel(fig, ax, crop, heat, title: str, cmap: str) -> None:
     S = crop.shape[0]
-    ax.imshow(crop, cmap="gray", vmin=0, vmax=1, extent=(-0.5, S - 0.5, S - 0.5, -0.5))
+    vmax = display_max(crop, 1.0)
+    ax.imshow(crop, cmap="gray", vmin=0, vmax=vmax, extent=(-0.5, S - 0.5, S - 0.5, -0.5))
     im = ax.imshow(
         heat, cmap=cmap, alpha=0.55, extent=(-0.5, S - 0.5, S - 0.5, -0.5), interpolation="nearest"
     )
@@ -264,7 +275,7 @@ def token_maps_figure(maps: TokenMaps, title: str = "") -> Figure:
     axes = np.atleast_1d(fig.subplots(1, len(panels) + show_mask))
     for ax, (name, heat, cmap) in zip(axes, panels, strict=False):
         if heat is None:
-            ax.imshow(maps.crop, cmap="gray", vmin=0, vmax=1)
+            ax.imshow(maps.crop, cmap="gray", vmin=0, vmax=display_max(maps.crop, 1.0))
             ax.set_title(name, fontsize=9)
         else:
             _heat_panel(fig, ax, maps.crop, heat, name, cmap)

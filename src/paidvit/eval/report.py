@@ -42,7 +42,7 @@ th { background: #f3f3f3; } td:first-child, th:first-child { text-align: left; }
 .note { color: #555; font-size: .9em; max-width: 60em; }
 .row { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; margin: .6em 0; }
 img { max-width: 100%; border: 1px solid #eee; }
-.meta td { text-align: left; }
+.meta td, .meta th { text-align: left; }
 .case { display: flex; gap: 1em; align-items: flex-start; margin: .6em 0; }
 .case img.overlay { width: 27%; } .case img.maps { width: 71%; }
 """
@@ -120,7 +120,8 @@ def _case_blocks(cases: Sequence[Case], fig_dir: Path, progress: bool) -> list[s
             "prediction dashed (orange); body axes x red, y green, z blue. Maps on "
             "the model's input crop: PAUP attention α and patch log σ² per patch, "
             "Grad-CAM of the pose output on the last ViT block, predicted mask "
-            "probability with the true mask's outline.</p>"
+            "probability with the true mask's outline. Grey images are shown from black to "
+            f"their {figures.DISPLAY_PERCENTILE:g}th percentile.</p>"
         )
     return blocks
 
