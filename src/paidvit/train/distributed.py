@@ -8,6 +8,7 @@ same on one process and on many.
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import logging
 import os
@@ -22,6 +23,10 @@ from ..errors import UserError
 from .runtime import resolve_device
 
 logger = logging.getLogger(__name__)
+
+COLLECTIVE_TIMEOUT = datetime.timedelta(minutes=30)
+"""How long a rank waits in a collective: covers rank 0 checking a large dataset on a slow
+filesystem or writing a checkpoint while the others wait (NCCL's default is 10 min)."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +79,11 @@ def init_distributed(device_name: str) -> DistEnv:
     backend = "nccl" if device.type == "cuda" else "gloo"
     if device.type == "cuda":
         torch.cuda.set_device(device)
-    dist.init_process_group(backend=backend, device_id=device if backend == "nccl" else None)
+    dist.init_process_group(
+        backend=backend,
+        device_id=device if backend == "nccl" else None,
+        timeout=COLLECTIVE_TIMEOUT,
+    )
     logger.debug("rank %d/%d joined the %s group on %s", rank, world_size, backend, device)
     return DistEnv(rank, local_rank, world_size, device, backend)
 
