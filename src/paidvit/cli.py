@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.config_cli",
     "paidvit.data.cli",
     "paidvit.synth.cli",
+    "paidvit.train.cli",
     "paidvit.eval.cli",
     "paidvit.inference.cli",
     "paidvit.export.cli",
