@@ -13,6 +13,8 @@ pinhole frame into an RGBA8 buffer (channel meanings in :mod:`.shaders`). Passes
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import logging
 import math
 from functools import lru_cache
@@ -47,9 +49,22 @@ EGL_HELP = (
 )
 
 
+def _import_triton_first() -> None:
+    """Import triton (if installed) before any EGL context exists.
+
+    With Mesa's EGL, importing triton *after* a context was created segfaults the
+    process, and ``import timm`` (torchvision → torch._dynamo) imports triton lazily. Doing
+    it here makes rendering and training safe in one process in either order.
+    """
+    if importlib.util.find_spec("triton") is not None:
+        importlib.import_module("triton")
+
+
 def create_gl_context() -> Any:
     """A new standalone EGL context (OpenGL ≥ 3.3); UserError naming what to install if none."""
     import moderngl
+
+    _import_triton_first()
 
     try:
         ctx = moderngl.create_standalone_context(backend="egl", require=330)
