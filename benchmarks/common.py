@@ -105,6 +105,20 @@ def ratio(numerator: float, denominator: float) -> float:
     return numerator / denominator if denominator else float("nan")
 
 
+def round_ratios(
+    numerator_s: list[float], denominator_s: list[float], scale: float = 1.0
+) -> list[float]:
+    """``scale · a_i / b_i`` for each interleaved round ``i`` of two sides' timings.
+
+    The rounds are paired (both sides ran back to back), so a burst of load on shared
+    cores mostly cancels in each round's ratio; their range says how far to trust the
+    ratio of the medians.
+    """
+    if len(numerator_s) != len(denominator_s):
+        raise ValueError("the two sides have different numbers of rounds")
+    return [scale * a / b for a, b in zip(numerator_s, denominator_s, strict=True)]
+
+
 # --- threads and machine --------------------------------------------------------------
 
 
@@ -204,7 +218,7 @@ class Setting:
         batch_size: images per step (per GPU in the paper's protocol).
         warmup, repeats: untimed and timed rounds of each interleaved comparison.
         matmul_n: side of the square float32 matrices of the matmul peak.
-        loader_batches: batches timed per loader measurement.
+        loader_samples: training images loaded per round of the loader measurement.
     """
 
     name: SettingName
@@ -213,7 +227,7 @@ class Setting:
     warmup: int
     repeats: int
     matmul_n: int
-    loader_batches: int
+    loader_samples: int
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -234,7 +248,7 @@ SETTINGS: dict[str, Setting] = {
         warmup=1,
         repeats=3,
         matmul_n=512,
-        loader_batches=2,
+        loader_samples=8,
     ),
     "full": Setting(
         name="full",
@@ -243,7 +257,7 @@ SETTINGS: dict[str, Setting] = {
         warmup=1,
         repeats=5,
         matmul_n=2048,
-        loader_batches=4,
+        loader_samples=24,
     ),
 }
 """``tiny``: ViT-Ti/16 at 64×64, batch 8 (seconds). ``full``: ViT-B/16 at 224, batch 24."""

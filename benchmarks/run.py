@@ -3,7 +3,8 @@
 Usage::
 
     .venv/bin/python benchmarks/run.py --setting tiny|full [--out benchmarks/results/]
-        [--threads N] [--only a,b,...] [--update-docs]
+        [--threads N] [--only a,b,...] [--repeats R] [--warmup W] [--data DIR]
+        [--update-docs [--doc docs/benchmarks.md]]
 
 Figures (each a ratio of two sides timed in this process, interleaved, medians after
 warm-up — see ``common`` — with the absolute numbers beside it):
@@ -15,26 +16,25 @@ warm-up — see ``common`` — with the absolute numbers beside it):
 (e) achieved model FLOP/s vs a dense float32 matmul peak (same threads).
 
 The measurements are the per-area scripts' own functions (``bench_model``,
-``bench_data``, ``bench_train``, ``bench_export``, ``bench_flops``); this file only
-chooses their arguments from the setting, collects the figures, and writes
-``<out>/<setting>-<timestamp>.json`` and, with ``--update-docs``, the summary section
-of ``docs/benchmarks.md`` (between its ``bench:summary`` markers, nothing else).
+``bench_data``, ``bench_export``, ``bench_flops``; see ``sections``); this file only
+picks the setting, runs the sections, and writes ``<out>/<setting>-<timestamp>.json``
+and, with ``--update-docs``, the summary section of ``docs/benchmarks.md`` (between its
+``bench:summary`` markers, nothing else). ``bench_train.py`` (the whole training loop
+per variant) and ``bench_synth.py`` (the generator) run on their own.
 Settings: ``tiny`` — ViT-Ti/16 at 64×64, batch 8, a smoke run of about a minute;
-``full`` — ViT-B/16 at 224, the paper's batch 24.
+``full`` — ViT-B/16 at 224, the paper's batch 24 (GPU-class work: see docs/benchmarks.md).
+Exit status 1 when a section failed (its error is in the JSON and the summary).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import shlex
-import statistics
 import sys
-import tempfile
 import time
 import traceback
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,138 +42,18 @@ from common import (
     REPO_ROOT,
     RESULTS_DIR,
     SETTINGS,
-    Setting,
-    build_stage_model,
     load_average,
     machine_info,
     set_threads,
     write_json,
 )
+from sections import SECTIONS, Context
 from summary import DOC_PATH, render_summary, update_doc
 
 logger = logging.getLogger("benchmarks")
 
 
-@dataclass(frozen=True)
-class Figure:
-    """One line of the summary: a ratio, what it means, and the absolute numbers behind it."""
-
-    label: str
-    ratio: float
-    meaning: str
-    absolute: str
-    percent: bool = False
-    """Show the ratio as a percentage (fractions of a peak) rather than as ``×``."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return vars(self).copy()
-
-
-SectionFn = Callable[[Setting, int], tuple[list[Figure], dict[str, Any]]]
-"""``(setting, threads) → (figures, raw results)``."""
-
-
-def _ms(row: dict[str, Any]) -> str:
-    return f"{1e3 * row['median_s']:.1f} ms"
-
-
-def _section_inference(setting: Setting, threads: int) -> tuple[list[Figure], dict[str, Any]]:
-    from bench_model import measure_inference
-
-    raw = measure_inference(setting)
-    bare, paid = raw["inference"]["bare_forward_features"], raw["inference"]["paidvit_inference"]
-    figure = Figure(
-        label="PAID-ViT inference path (G3, eval) / bare timm forward_features",
-        ratio=1 + raw["inference_overhead"],
-        meaning="time of the whole crop → pose forward relative to the backbone alone "
-        "(same backbone instance and batch; goal ≤ 1.05×)",
-        absolute=f"{_ms(paid)} vs {_ms(bare)} per batch of {setting.batch_size}; FLOPs "
-        f"{1 + raw['inference_overhead_flops']:.3f}×",
-    )
-    return [figure], raw
-
-
-def _section_train_step(setting: Setting, threads: int) -> tuple[list[Figure], dict[str, Any]]:
-    from bench_model import measure_training
-
-    raw = measure_training(setting)
-    rows = raw["training"]
-    g0 = rows["g0_step"]
-    figures = [
-        Figure(
-            label=f"G3 training step (consistency fraction {fraction}) / G0 step",
-            ratio=raw[key],
-            meaning="optimizer step (objective, backward, AdamW) of the full model with "
-            "plain + strong + rotated views vs the FastPose-style baseline"
-            + (" (goal ≤ 2.2×)" if fraction == "0.5" else " (every sample's extra views)"),
-            absolute=f"{_ms(rows[row])} vs {_ms(g0)} per step of {setting.batch_size} images; "
-            f"FLOPs {raw[key + '_flops']:.2f}×",
-        )
-        for fraction, row, key in (
-            ("0.5", "g3_step", "g3_over_g0"),
-            ("1.0", "g3_step_fraction_1", "g3_f1_over_g0"),
-        )
-    ]
-    return figures, raw
-
-
-def _section_onnx(setting: Setting, threads: int) -> tuple[list[Figure], dict[str, Any]]:
-    from bench_export import latency_samples
-    from paidvit.export import export_onnx
-
-    model = build_stage_model(setting, "g3")[0].eval()
-    with tempfile.TemporaryDirectory(prefix="bench_onnx_") as tmp:
-        path = export_onnx(model, Path(tmp) / "g3.onnx")
-        batches = tuple(dict.fromkeys((1, setting.batch_size)))
-        samples = latency_samples(model, path, threads, setting.repeats, batches)
-    figures = []
-    for batch, ms in samples.items():
-        eager, ort = statistics.median(ms["torch"]), statistics.median(ms["ort"])
-        figures.append(
-            Figure(
-                label=f"onnxruntime / PyTorch eager, batch {batch}",
-                ratio=ort / eager,
-                meaning="latency of the exported crop → pose graph (G3, recovery inside) in "
-                f"onnxruntime ({threads} intra-op threads, spinning off) vs eager "
-                "(inference_mode); < 1 means onnxruntime is faster",
-                absolute=f"{ort:.1f} ms vs {eager:.1f} ms per call",
-            )
-        )
-    return figures, {"latency_ms": {str(b): ms for b, ms in samples.items()}}
-
-
-def _section_flops(setting: Setting, threads: int) -> tuple[list[Figure], dict[str, Any]]:
-    from bench_flops import count_flops, measure_flops
-    from bench_model import train_step_workload
-
-    step = train_step_workload(setting, "g3")
-    raw = measure_flops(setting, {"g3_training_step": (step, count_flops(step))})
-    peak = raw["matmul"]
-    figures = [
-        Figure(
-            label=f"{name.replace('_', ' ')} / matmul peak",
-            ratio=row["fraction_of_peak"],
-            meaning="fraction of the float32 matmul peak achieved (FLOPs counted by "
-            "torch.utils.flop_counter)",
-            absolute=f"{row['gflop_per_s']:.1f} vs {peak['gflop_per_s']:.1f} GFLOP/s "
-            f"({row['flops'] / 1e9:.2f} GFLOP per call; matmul n={peak['n']})",
-            percent=True,
-        )
-        for name, row in raw["workloads"].items()
-    ]
-    return figures, raw
-
-
-SECTIONS: dict[str, tuple[str, SectionFn]] = {
-    "a": ("PAID-ViT inference path vs bare timm forward_features", _section_inference),
-    "b": ("G3 vs G0 training step", _section_train_step),
-    "d": ("onnxruntime vs PyTorch eager", _section_onnx),
-    "e": ("achieved model FLOP/s vs matmul peak", _section_flops),
-}
-"""Letter → (title, measurement), in the order of the issue's list."""
-
-
-def run_sections(setting: Setting, threads: int, letters: list[str]) -> dict[str, Any]:
+def run_sections(ctx: Context, letters: list[str]) -> dict[str, Any]:
     """Run the chosen sections; a failing one is recorded with its error, the rest go on."""
     results: dict[str, Any] = {}
     for letter in letters:
@@ -182,7 +62,7 @@ def run_sections(setting: Setting, threads: int, letters: list[str]) -> dict[str
         start = time.perf_counter()
         entry: dict[str, Any] = {"title": title}
         try:
-            figures, raw = fn(setting, threads)
+            figures, raw = fn(ctx)
             entry.update(status="ok", figures=[f.to_dict() for f in figures], raw=raw)
         except Exception as exc:  # a broken section must not hide the others' numbers
             logger.error("(%s) failed: %s", letter, exc)
@@ -220,6 +100,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--only", default=None, help="comma-separated sections, e.g. a,e")
     parser.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help="SPEED+ root for (c), kept and reused (default: a temporary folder per run)",
+    )
+    parser.add_argument("--repeats", type=int, default=None, help="timed rounds (overrides)")
+    parser.add_argument("--warmup", type=int, default=None, help="warm-up rounds (overrides)")
+    parser.add_argument(
         "--update-docs", action="store_true", help="rewrite the summary section of --doc"
     )
     parser.add_argument(
@@ -236,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     letters = _parse_only(args.only)
     setting = SETTINGS[args.setting]
+    changes = {"repeats": args.repeats, "warmup": args.warmup}
+    setting = dataclasses.replace(setting, **{k: v for k, v in changes.items() if v is not None})
     threads = set_threads(args.threads)
     command = "python benchmarks/run.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     result: dict[str, Any] = {
@@ -244,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine_info(threads),
     }
     start = time.perf_counter()
-    result["sections"] = run_sections(setting, threads, letters)
+    result["sections"] = run_sections(Context(setting, threads, args.data), letters)
     result["elapsed_s"] = time.perf_counter() - start
     result["machine"]["load_average_end"] = load_average()
     path = write_json(result, args.out, setting.name)

@@ -57,8 +57,9 @@ def _header(result: Mapping[str, Any]) -> list[str]:
         "",
         "<!-- written by benchmarks/run.py --update-docs; edits here are overwritten -->",
         f"Setting **{s['name']}**: {overrides}; batch {s['batch_size']}; "
-        f"{s['warmup']} warm-up + {s['repeats']} timed rounds per comparison, interleaved, "
-        "medians.",
+        f"{s['warmup']} warm-up + {s['repeats']} timed rounds per comparison, the two sides "
+        "interleaved round by round. A ratio is that of the two medians; in brackets the "
+        "lowest and highest of the per-round ratios (how far to trust it).",
         "",
         f"Machine: {m['cpu']}, {m['available_cores']} available cores "
         f"({m['logical_cpus']} logical CPUs){gpu}; torch {m['torch']} with "
@@ -75,7 +76,7 @@ def _header(result: Mapping[str, Any]) -> list[str]:
 
 def _rows(result: Mapping[str, Any]) -> list[str]:
     rows = [
-        "| | figure | ratio | what it says | absolute numbers |",
+        "| | figure | ratio (range over rounds) | what it says | absolute numbers |",
         "| --- | --- | --- | --- | --- |",
     ]
     for letter, section in result["sections"].items():
@@ -84,9 +85,11 @@ def _rows(result: Mapping[str, Any]) -> list[str]:
             rows.append(f"| ({letter}) | {section['title']} | — | failed | `{error}` |")
             continue
         for fig in section["figures"]:
-            ratio = format_ratio(fig["ratio"], fig.get("percent", False))
+            percent = fig.get("percent", False)
+            ratio = format_ratio(fig["ratio"], percent)
+            spread = "–".join(format_ratio(fig[k], percent) for k in ("rounds_min", "rounds_max"))
             rows.append(
-                f"| ({letter}) | {fig['label']} | **{ratio}** | {fig['meaning']} | "
+                f"| ({letter}) | {fig['label']} | **{ratio}** ({spread}) | {fig['meaning']} | "
                 f"{fig['absolute']} |"
             )
     return rows
