@@ -210,7 +210,7 @@ class CacheSource:
         if not np.allclose(np.asarray(meta["camera"]["K"]), camera.K.numpy(), rtol=1e-9) or \
                 tuple(meta["camera"]["image_size"]) != camera.image_size:  # fmt: skip
             raise UserError(f"{meta_path}: the cache was made with another camera.json")
-        self.size, self.camera = int(meta["size"]), camera
+        self.size, self.region, self.camera = int(meta["size"]), float(meta["region"]), camera
         self.raw = RawSource(camera, reduced_decode)
         self._rows = self._lookup(records)
         self._arrays: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}

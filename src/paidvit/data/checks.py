@@ -126,7 +126,7 @@ def _file_problems(record: SampleRecord, camera: Camera, decode: bool) -> list[s
     if mask_size != size:
         problems.append(_size_problem("mask size", mask_size, size, "image"))
     elif decode:
-        hull = mask_outline(read_mask(record.mask_path))
+        hull = mask_outline(read_mask(record.mask_path), hull=False)
         if hull is None:
             problems.append("box outside the image (empty mask)")
         elif np.ptp(hull, axis=0).min() + 1 < MIN_BOX_SIDE_PX:

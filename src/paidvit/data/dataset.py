@@ -24,6 +24,8 @@ same samples (:meth:`PoseDataset.set_epoch`, or index the dataset with ``(e, i)`
 
 from __future__ import annotations
 
+import logging
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -40,6 +42,8 @@ from .photometric import augment_view, neutral_illum_targets, weak_augment_confi
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
 from .views import ViewGeometry, draw_jitter, keypoints_in_input, view_geometry
+
+logger = logging.getLogger(__name__)
 
 View = dict[str, torch.Tensor]
 Sample = dict[str, object]
@@ -116,10 +120,17 @@ class PoseDataset(Dataset):
 
     def _open_source(self, cache: str | Path | None) -> SampleSource:
         if cache is None:
-            return RawSource(self.camera, self.data_cfg.reduced_decode)
+            return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated)
         from .cache import CacheSource
 
-        return CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode)
+        source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode)
+        pad = self.data_cfg.train_pad_min if self.train else self.data_cfg.pad
+        needed = math.ceil(self.img_size * source.region / pad)
+        if source.size < needed:
+            logger.warning("%s: regions stored at %d px; crops at pad %.2f need %d px for the "
+                           "input's full resolution (views will be slightly blurred)",
+                           cache, source.size, pad, needed)  # fmt: skip
+        return source
 
     def __len__(self) -> int:
         return len(self.records)

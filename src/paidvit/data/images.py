@@ -68,7 +68,7 @@ def read_mask(path: Path) -> np.ndarray:
     raw = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if raw is None:
         raise UserError(f"{path}: missing or unreadable mask")
-    return np.where(raw >= MASK_THRESHOLD, np.uint8(255), np.uint8(0))
+    return cv2.threshold(raw, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)[1]
 
 
 def image_size_from_header(path: Path, decode: bool = False) -> tuple[int, int]:
@@ -87,22 +87,28 @@ def image_size_from_header(path: Path, decode: bool = False) -> tuple[int, int]:
     return size
 
 
-def mask_outline(mask: np.ndarray) -> np.ndarray | None:
+def mask_outline(mask: np.ndarray, hull: bool = True) -> np.ndarray | None:
     """Convex hull ``(N, 2)`` float64 of the foreground pixel centres, or None if empty.
 
     Built from the leftmost and rightmost foreground pixel of each row: every extreme
     point of the mask in any direction is among them, so the hull gives the exact box of
-    the mask in any rotated frame.
+    the mask in any rotated frame. ``hull=False`` returns the 4 corners of the bounding
+    rectangle instead (the same box in the image's own frame, without the hull's cost).
     """
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
+    x0, y0, w, h = cv2.boundingRect(mask)
+    if w == 0:
         return None
-    band = mask[rows] > 0  # (R, W)
+    if not hull:
+        x1, y1 = x0 + w - 1, y0 + h - 1
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+    box = mask[y0 : y0 + h, x0 : x0 + w] > 0  # (h, w)
+    rows = np.flatnonzero(box.any(axis=1))
+    band = box[rows]
     left = band.argmax(axis=1)
-    right = band.shape[1] - 1 - band[:, ::-1].argmax(axis=1)
+    right = w - 1 - band[:, ::-1].argmax(axis=1)
     points = np.concatenate((np.stack((left, rows), 1), np.stack((right, rows), 1)))
     hull = cv2.convexHull(points.astype(np.float32)).reshape(-1, 2)
-    return hull.astype(np.float64)
+    return hull.astype(np.float64) + (x0, y0)
 
 
 def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray:

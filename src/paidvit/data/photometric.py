@@ -158,8 +158,8 @@ def _flare(x: np.ndarray, peak: float, box: Box, rng: np.random.Generator) -> np
     cx, cy = rng.uniform(x1, x2), rng.uniform(y1, y2)
     radius = rng.uniform(0.05, 0.25) * side
     angle = rng.uniform(0.0, math.pi)
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    dx, dy = xx - np.float32(cx), yy - np.float32(cy)
+    dy = np.arange(h, dtype=np.float32)[:, None] - np.float32(cy)  # (H, 1)
+    dx = np.arange(w, dtype=np.float32)[None, :] - np.float32(cx)  # (1, W)
     glow = np.exp(-(dx * dx + dy * dy) / np.float32(2 * radius * radius))
     along = dx * np.float32(math.cos(angle)) + dy * np.float32(math.sin(angle))
     across = dy * np.float32(math.cos(angle)) - dx * np.float32(math.sin(angle))

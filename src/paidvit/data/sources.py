@@ -69,15 +69,23 @@ def outline_of(
 
 
 class RawSource:
-    """Samples decoded from the SPEED+ files."""
+    """Samples decoded from the SPEED+ files.
 
-    def __init__(self, camera: Camera, reduced_decode: bool) -> None:
+    Args:
+        camera: the dataset's camera.
+        reduced_decode: decode JPEGs at reduced scale when every view's crop allows.
+        rotated_views: the mask outline must bound the mask in rotated frames (the
+            convex hull); False takes the bounding rectangle's corners (cheaper).
+    """
+
+    def __init__(self, camera: Camera, reduced_decode: bool, rotated_views: bool = True) -> None:
         self.camera = camera
         self.reduced_decode = reduced_decode
+        self.rotated_views = rotated_views
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
         mask = read_mask(record.mask_path) if record.mask_path is not None else None
-        hull = mask_outline(mask) if mask is not None else None
+        hull = mask_outline(mask, self.rotated_views) if mask is not None else None
         outline = outline_of(hull, record, R_cam_obj, t_cam_obj, self.camera)
         mask_source = ImageSource(mask, _FULL) if mask is not None else None
 
