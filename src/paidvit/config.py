@@ -137,12 +137,17 @@ class DataConfig:
     se2_view: bool = True
     """Return an in-plane rotated view with exact labels (needed by L_se2)."""
     se2_max_deg: float = 180.0
+    """The SE(2) view's angle is uniform in ± this many degrees."""
     wide_crop_prob: float = 0.0
     """Fraction of training crops taken around the whole image (trains mask localisation)."""
     reduced_decode: bool = True
+    """Decode JPEGs at 1/2, 1/4 or 1/8 scale when every view's crop allows it."""
     cache: str | None = None
+    """A crop cache folder written by ``paidvit data cache`` (None: read the raw images)."""
     num_workers: int = 4
+    """DataLoader worker processes per training process."""
     skip_bad: bool = False
+    """Train without the samples ``paidvit data check`` reports (listed in the run folder)."""
 
 
 # --- losses, training, evaluation ---------------------------------------------------

@@ -17,7 +17,6 @@ quaternion, z > 0, readable images, ...) are :func:`paidvit.data.check_dataset`'
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -242,7 +241,3 @@ class SpeedPlusRoot:
 def open_speedplus(root: str | Path) -> SpeedPlusRoot:
     """Open a SPEED+ root; raises :class:`UserError` if it or its ``camera.json`` is unusable."""
     return SpeedPlusRoot(root)
-
-
-def is_finite(values: tuple[float, ...]) -> bool:
-    return all(math.isfinite(v) for v in values)
