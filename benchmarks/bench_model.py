@@ -23,22 +23,25 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import statistics
+import time
 from collections.abc import Callable
 from typing import Any
 
-import torch
-
-from common import (
+from common import (  # first: it sets OMP_WAIT_POLICY=PASSIVE before torch loads
     REPO_ROOT,
     SETTINGS,
     Setting,
+    build_stage_model,
     machine_info,
     ratio,
     replace_section,
     set_threads,
-    stage_config,
     time_interleaved,
 )
+
+# isort: split
+import torch
 
 logger = logging.getLogger(__name__)
 DOCS = REPO_ROOT / "docs" / "benchmarks.md"
@@ -52,19 +55,9 @@ def count_flops(fn: Callable[[], object]) -> int:
     return _count(fn)
 
 
-def _build(setting: Setting, stage: str, *extra: str):
-    from paidvit.data import ILLUM_TARGET_NAMES
-    from paidvit.models import build_model
-
-    cfg = stage_config(setting, stage, *extra)  # type: ignore[arg-type]
-    torch.manual_seed(0)
-    return build_model(cfg.model, len(ILLUM_TARGET_NAMES)), cfg
-
-
 def inference_workloads(setting: Setting) -> dict[str, Callable[[], object]]:
     """``bare_forward_features`` and ``paidvit_inference`` on one model and batch."""
-    model, _ = _build(setting, "g3")
-    model.eval()
+    model = build_stage_model(setting, "g3")[0].eval()
     image = torch.randn(setting.batch_size, 3, model.img_size, model.img_size)
 
     def bare() -> None:
@@ -84,7 +77,7 @@ def train_step_workload(setting: Setting, stage: str = "g3", *extra: str) -> Cal
     from paidvit.losses import PaidVitObjective
     from paidvit.models.synthetic import synthetic_batch
 
-    model, cfg = _build(setting, stage, *extra)
+    model, cfg = build_stage_model(setting, stage, *extra)
     model.train()
     objective = PaidVitObjective(cfg.loss, cfg.model)
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-5)
@@ -104,76 +97,113 @@ def train_step_workload(setting: Setting, stage: str = "g3", *extra: str) -> Cal
 
 
 def _compare(fns: dict[str, Callable[[], object]], setting: Setting) -> dict[str, Any]:
+    """FLOPs, wall-clock and process CPU seconds of each callable, timed interleaved.
+
+    With one torch thread the process CPU time approximates the time on an idle core,
+    the steadier figure when the cores are shared with other jobs.
+    """
     flops = {name: count_flops(fn) for name, fn in fns.items()}
-    timings = time_interleaved(fns, warmup=setting.warmup, repeats=setting.repeats)
-    return {name: {"flops": flops[name], **timings[name].to_dict()} for name in fns}
+    cpu: dict[str, list[float]] = {name: [] for name in fns}
+
+    def cpu_timed(name: str) -> Callable[[], None]:
+        def run() -> None:
+            start = time.process_time()
+            fns[name]()
+            cpu[name].append(time.process_time() - start)
+
+        return run
+
+    timings = time_interleaved(
+        {name: cpu_timed(name) for name in fns}, warmup=setting.warmup, repeats=setting.repeats
+    )
+    return {
+        name: {
+            "flops": flops[name],
+            "cpu_median_s": statistics.median(cpu[name][setting.warmup :]),
+            **timings[name].to_dict(),
+        }
+        for name in fns
+    }
+
+
+def _ratios(rows: dict[str, Any], num: str, den: str) -> dict[str, float]:
+    return {
+        "time": ratio(rows[num]["median_s"], rows[den]["median_s"]),
+        "cpu": ratio(rows[num]["cpu_median_s"], rows[den]["cpu_median_s"]),
+        "flops": ratio(rows[num]["flops"], rows[den]["flops"]),
+    }
 
 
 def measure_inference(setting: Setting) -> dict[str, Any]:
-    """PAID-ViT inference path vs bare ``forward_features``; overhead in time and FLOPs."""
-    inference = _compare(inference_workloads(setting), setting)
-    bare, paid = inference["bare_forward_features"], inference["paidvit_inference"]
+    """PAID-ViT inference path vs bare ``forward_features``: rows and overheads (ratio − 1)."""
+    rows = _compare(inference_workloads(setting), setting)
+    r = _ratios(rows, "paidvit_inference", "bare_forward_features")
     return {
-        "inference": inference,
-        "inference_overhead": ratio(paid["median_s"], bare["median_s"]) - 1,
-        "inference_overhead_flops": ratio(paid["flops"], bare["flops"]) - 1,
+        "inference": rows,
+        "inference_overhead": r["time"] - 1,
+        "inference_overhead_cpu": r["cpu"] - 1,
+        "inference_overhead_flops": r["flops"] - 1,
     }
 
 
 def measure_training(setting: Setting) -> dict[str, Any]:
-    """G3 training steps (fraction 0.5 and 1.0) vs a G0 step; ratios in time and FLOPs."""
+    """G3 step (consistency fraction 0.5 and 1.0) vs G0 step: rows and ratios."""
     steps = {
         "g0_step": train_step_workload(setting, "g0"),
-        "g3_step": train_step_workload(setting, "g3"),
+        "g3_step": train_step_workload(setting, "g3", "loss.consistency_fraction=0.5"),
         "g3_step_fraction_1": train_step_workload(setting, "g3", "loss.consistency_fraction=1.0"),
     }
-    training = _compare(steps, setting)
-    g0 = training["g0_step"]
-    return {
-        "training": training,
-        "g3_over_g0": ratio(training["g3_step"]["median_s"], g0["median_s"]),
-        "g3_over_g0_flops": ratio(training["g3_step"]["flops"], g0["flops"]),
-        "g3_f1_over_g0": ratio(training["g3_step_fraction_1"]["median_s"], g0["median_s"]),
-        "g3_f1_over_g0_flops": ratio(training["g3_step_fraction_1"]["flops"], g0["flops"]),
-    }
+    rows = _compare(steps, setting)
+    result: dict[str, Any] = {"training": rows}
+    for key, row in (("g3_over_g0", "g3_step"), ("g3_f1_over_g0", "g3_step_fraction_1")):
+        r = _ratios(rows, row, "g0_step")
+        result.update({key: r["time"], f"{key}_cpu": r["cpu"], f"{key}_flops": r["flops"]})
+    return result
 
 
 def measure(setting: Setting) -> dict[str, Any]:
-    """Both comparisons; ratios at the median time and in FLOPs."""
+    """Both comparisons."""
     return {**measure_inference(setting), **measure_training(setting)}
 
 
-def _ms(row: dict[str, Any]) -> str:
-    return f"{1e3 * row['median_s']:.1f} ms (spread {100 * row['spread']:.0f} %)"
+def _signed(x: float) -> str:
+    return f"{100 * x:+.1f} %"
 
 
 def format_result(setting: Setting, result: dict[str, Any], info: dict[str, Any]) -> str:
     """A Markdown block for ``docs/benchmarks.md``."""
     inf, tr = result["inference"], result["training"]
+    o = {k: result[f"inference_overhead{k}"] for k in ("", "_cpu", "_flops")}
+    g3 = {k: result[f"g3_over_g0{k}"] for k in ("", "_cpu", "_flops")}
+    f1 = {k: result[f"g3_f1_over_g0{k}"] for k in ("", "_cpu", "_flops")}
+    table = [
+        ("bare timm `forward_features`", inf["bare_forward_features"], "1", "1", "1", ""),
+        ("PAID-ViT inference path (G3, eval)", inf["paidvit_inference"],
+         _signed(o[""]), _signed(o["_cpu"]), _signed(o["_flops"]), "≤ +5 %"),
+        ("G0 training step (plain view)", tr["g0_step"], "1", "1", "1", ""),
+        ("G3 training step (3 views, fraction 0.5)", tr["g3_step"],
+         f"{g3['']:.2f}×", f"{g3['_cpu']:.2f}×", f"{g3['_flops']:.2f}×", "≤ 2.2×"),
+        ("G3 training step (3 views, fraction 1.0)", tr["g3_step_fraction_1"],
+         f"{f1['']:.2f}×", f"{f1['_cpu']:.2f}×", f"{f1['_flops']:.2f}×", "reference"),
+    ]  # fmt: skip
     lines = [
         f"**{setting.name}**: `{' '.join(setting.overrides)}`, batch {setting.batch_size}, "
         f"{setting.repeats} interleaved rounds after {setting.warmup} warm-up; "
-        f"{info['cpu']}, {info['available_cores']} cores, {info['torch_threads']} torch "
-        f"threads, torch {info['torch']}, {info['date_utc']}, git {info['git']}, load average "
-        f"at start {info['load_average_start']}.",
+        f"{info['cpu']}, {info['available_cores']} cores (shared), {info['torch_threads']} "
+        f"torch threads, OMP_WAIT_POLICY {info.get('omp_wait_policy')}, torch {info['torch']}, "
+        f"{info['date_utc']}, git {info['git']}, load average at start "
+        f"{info['load_average_start']}.",
         "",
-        "| measurement | time (median) | GFLOP | ratio (time) | ratio (FLOPs) | goal |",
-        "| --- | --- | --- | --- | --- | --- |",
-        f"| bare timm `forward_features` | {_ms(inf['bare_forward_features'])} | "
-        f"{inf['bare_forward_features']['flops'] / 1e9:.2f} | 1 | 1 | |",
-        f"| PAID-ViT inference path (G3, eval) | {_ms(inf['paidvit_inference'])} | "
-        f"{inf['paidvit_inference']['flops'] / 1e9:.2f} | "
-        f"+{100 * result['inference_overhead']:.1f} % | "
-        f"+{100 * result['inference_overhead_flops']:.1f} % | ≤ +5 % |",
-        f"| G0 training step | {_ms(tr['g0_step'])} | "
-        f"{tr['g0_step']['flops'] / 1e9:.2f} | 1 | 1 | |",
-        f"| G3 training step (paired views, fraction 0.5) | {_ms(tr['g3_step'])} | "
-        f"{tr['g3_step']['flops'] / 1e9:.2f} | {result['g3_over_g0']:.2f}× | "
-        f"{result['g3_over_g0_flops']:.2f}× | ≤ 2.2× |",
-        f"| G3 training step (fraction 1.0) | {_ms(tr['g3_step_fraction_1'])} | "
-        f"{tr['g3_step_fraction_1']['flops'] / 1e9:.2f} | {result['g3_f1_over_g0']:.2f}× | "
-        f"{result['g3_f1_over_g0_flops']:.2f}× | (reference) |",
+        "| measurement | wall (median) | CPU s (median) | GFLOP | ratio wall | ratio CPU "
+        "| ratio FLOPs | goal |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    for label, row, r_wall, r_cpu, r_flops, goal in table:
+        lines.append(
+            f"| {label} | {1e3 * row['median_s']:.1f} ms (spread {100 * row['spread']:.0f} %) "
+            f"| {1e3 * row['cpu_median_s']:.1f} ms | {row['flops'] / 1e9:.2f} | {r_wall} "
+            f"| {r_cpu} | {r_flops} | {goal} |"
+        )
     return "\n".join(lines)
 
 
@@ -189,7 +219,7 @@ def model_card() -> str:
         "| --- | --- | --- | --- | --- |",
     ]
     for stage in MODEL_CARD_VARIANTS:
-        model, _ = _build(setting, stage)
+        model, _ = build_stage_model(setting, stage)
         image = torch.randn(1, 3, model.img_size, model.img_size)
         with torch.no_grad():
             inference = count_flops(lambda m=model, x=image: m.eval()(x))
