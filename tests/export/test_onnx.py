@@ -17,7 +17,7 @@ from tests.inference.checkpoints import CONFIGS
 
 
 def test_graph_interface_has_a_dynamic_batch(exported):
-    _, path = exported
+    path = exported[1]
     proto = onnx.load(str(path))
     names = [i.name for i in proto.graph.input]
     assert names == list(INPUT_NAMES)
@@ -27,7 +27,9 @@ def test_graph_interface_has_a_dynamic_batch(exported):
         batch_dim = value.type.tensor_type.shape.dim[0]
         assert batch_dim.dim_param and not batch_dim.HasField("dim_value"), value.name
     assert proto.opset_import[0].version >= 17
-    assert json.loads({p.key: p.value for p in proto.metadata_props}["k"]) == 1
+    meta = {p.key: json.loads(p.value) for p in proto.metadata_props}
+    assert meta["img_size"] == 64 and len(meta["mean"]) == 3 and meta["pad"] == 1.2
+    assert meta["rotation_target"] == "apparent" and meta["weights"] == "model"
 
 
 def test_recovery_is_plain_arithmetic(exported):
@@ -37,7 +39,7 @@ def test_recovery_is_plain_arithmetic(exported):
 
 
 def test_parity_with_pytorch(exported):
-    model, path = exported
+    model, path, _ = exported
     report = check_parity(path, model, batch_sizes=(1, 3, 8), seed=10)
     assert report.ok and report.worst <= 1e-4, report.summary()
     assert sorted(report.max_abs) == [1, 3, 8]
@@ -45,19 +47,20 @@ def test_parity_with_pytorch(exported):
 
 
 def test_graph_outputs_are_a_pose(exported):
-    _, path = exported
+    path = exported[1]
     args = example_inputs(4, 64, seed=3)
     R, t, logvar = ort_session(path, threads=1).run(
         None, {n: a.numpy() for n, a in zip(INPUT_NAMES, args, strict=True)}
     )
-    np.testing.assert_allclose(np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-5
+    )
     np.testing.assert_allclose(np.linalg.det(R), 1, atol=1e-5)
     assert (t[:, 2] > 0).all() and logvar.shape == (4, 9)
 
 
 def test_parity_check_catches_a_different_graph(exported):
-    model, path = exported
+    model, path, _ = exported
     other = copy.deepcopy(model)
     with torch.no_grad():
         other.pose_head.out.bias[2] += 0.01  # 1 % in depth
@@ -67,17 +70,15 @@ def test_parity_check_catches_a_different_graph(exported):
     assert not report.ok and report.worst > 1e-4
 
 
-def test_export_command(export_ckpt, tmp_path, capsys):
-    out = tmp_path / "model.onnx"
-    assert main(["export", "--checkpoint", str(export_ckpt), "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    assert "parity ok" in printed and "batch 4" in printed
-    meta = {p.key: json.loads(p.value) for p in onnx.load(str(out)).metadata_props}
-    assert meta["img_size"] == 64 and len(meta["mean"]) == 3 and meta["pad"] == 1.2
+def test_export_command_reports_parity(exported):
+    printed = exported[2]
+    assert "wrote" in printed and "opset 17" in printed
+    assert "parity ok" in printed and "batch 1" in printed and "batch 4" in printed
 
 
-def test_export_command_fails_loudly_on_a_parity_failure(exported, export_ckpt, tmp_path,
-                                                        capsys, monkeypatch):  # fmt: skip
+def test_export_command_fails_loudly_on_a_parity_failure(
+    exported, export_ckpt, tmp_path, capsys, monkeypatch
+):
     import paidvit.export.onnx_export as onnx_export
     import paidvit.export.parity as parity
 
@@ -112,8 +113,9 @@ def _session_with_noise(make_session):
 
 
 def test_export_errors(export_ckpt, tmp_path, capsys):
-    code = main(["export", "--checkpoint", str(export_ckpt), "--out",
-                 str(tmp_path / "no" / "m.onnx")])  # fmt: skip
+    code = main(
+        ["export", "--checkpoint", str(export_ckpt), "--out", str(tmp_path / "no" / "m.onnx")]
+    )
     assert code == 2 and "output folder not found" in capsys.readouterr().err
     code = main(["export", "--checkpoint", str(tmp_path / "none.pt"), "--out", "x.onnx"])
     assert code == 2 and "checkpoint not found" in capsys.readouterr().err
@@ -126,8 +128,10 @@ def test_model_without_nll_has_two_outputs(tmp_path):
     from paidvit.export import export_onnx
     from paidvit.models import build_model
 
-    cfg = load_config(CONFIGS / "g0.yaml", ["model.backbone.name=vit_tiny_patch16_224",
-                                            "model.backbone.img_size=32"])  # fmt: skip
+    cfg = load_config(
+        CONFIGS / "g0.yaml",
+        ["model.backbone.name=vit_tiny_patch16_224", "model.backbone.img_size=32"],
+    )
     model = build_model(cfg.model).eval()
     path = export_onnx(model, tmp_path / "g0.onnx")
     assert [o.name for o in onnx.load(str(path)).graph.output] == ["R_cam_obj", "t_cam_obj"]

@@ -26,8 +26,11 @@ def write_checkpoint(
     ``mask_logit_bias`` replaces the mask head's output by a constant logit (e.g. +20: the
     whole crop is target), which makes pass 1 deterministic without training.
     """
-    tiny = ("model.backbone.name=vit_tiny_patch16_224", "model.backbone.img_size=64",
-            "model.pose_head.hidden_dim=64")  # fmt: skip
+    tiny = (
+        "model.backbone.name=vit_tiny_patch16_224",
+        "model.backbone.img_size=64",
+        "model.pose_head.hidden_dim=64",
+    )
     cfg = load_config(CONFIGS / config, [*tiny, *overrides])
     torch.manual_seed(seed)
     model = build_model(cfg.model, len(ILLUM_TARGET_NAMES))
@@ -36,9 +39,16 @@ def write_checkpoint(
             model.mask_head.out.weight.zero_()
             model.mask_head.out.bias.fill_(mask_logit_bias)
     ckpt = make_checkpoint(
-        cfg_dict=config_to_dict(cfg), num_illum_targets=len(ILLUM_TARGET_NAMES), model=model,
-        ema=None, optimizer=None, scheduler=None, scaler=None, progress=TrainProgress(), rng=None,
-    )  # fmt: skip
+        cfg_dict=config_to_dict(cfg),
+        num_illum_targets=len(ILLUM_TARGET_NAMES),
+        model=model,
+        ema=None,
+        optimizer=None,
+        scheduler=None,
+        scaler=None,
+        progress=TrainProgress(),
+        rng=None,
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_save(ckpt, path)
     return path

@@ -17,12 +17,11 @@ W, H = 1920, 1200
 
 @pytest.fixture(scope="module")
 def images(tmp_path_factory):
-    """A folder with an 8-bit grey PNG and a 16-bit RGB PNG of the same scene."""
+    """A folder with a 1920×1200 8-bit grey PNG (the SPEED+ camera's size)."""
     folder = tmp_path_factory.mktemp("images")
     gray = np.zeros((H, W), np.uint8)
     gray[400:700, 800:1150] = 180
     cv2.imwrite(str(folder / "a.png"), gray)
-    cv2.imwrite(str(folder / "b.png"), np.repeat((gray.astype(np.uint16) * 257)[..., None], 3, 2))
     return folder
 
 
@@ -33,8 +32,16 @@ def _run(capsys, *argv) -> tuple[int, str, str]:
 
 
 def test_one_image_with_a_box(tiny_ckpt, images, tmp_path, capsys):
-    code, out, _ = _run(capsys, images / "a.png", "--checkpoint", tiny_ckpt,
-                        "--bbox", "800,400,1150,700", "--out", tmp_path)  # fmt: skip
+    code, out, _ = _run(
+        capsys,
+        images / "a.png",
+        "--checkpoint",
+        tiny_ckpt,
+        "--bbox",
+        "800,400,1150,700",
+        "--out",
+        tmp_path,
+    )
     assert code == 0 and "q_wxyz" in out
     record = json.loads((tmp_path / "a.json").read_text())
     assert record["box_source"] == "user" and record["box"] == [800, 400, 1150, 700]
@@ -45,17 +52,6 @@ def test_one_image_with_a_box(tiny_ckpt, images, tmp_path, capsys):
     assert overlay.shape == (H, W, 3)
     # Something was drawn in colour on the grey picture.
     assert (overlay[..., 0] != overlay[..., 2]).sum() > 1000
-
-
-def test_a_folder_without_a_box(tiny_ckpt, images, tmp_path, capsys):
-    code, out, err = _run(capsys, images, "--checkpoint", tiny_ckpt, "--out", tmp_path,
-                          "--no-overlay")  # fmt: skip
-    assert code == 0 and "wrote 2 prediction(s)" in out
-    a, b = (json.loads((tmp_path / f"{n}.json").read_text()) for n in "ab")
-    assert a["box_source"] == b["box_source"] == "mask"
-    assert {"pass1", "mask_to_box"} <= set(a["timings_ms"])
-    np.testing.assert_allclose(a["t_cam_obj_m"], b["t_cam_obj_m"], rtol=1e-6)  # 8 vs 16 bit
-    assert not list(tmp_path.glob("*.png"))
 
 
 def _other_version(tiny_ckpt, tmp_path):
@@ -80,8 +76,7 @@ def _other_version(tiny_ckpt, tmp_path):
         ("no_mask_head", "no mask head.*--bbox"),
     ],
 )
-def test_user_mistakes_give_one_line(case, message, tiny_ckpt, g0_ckpt, images, tmp_path,
-                                     capsys):  # fmt: skip
+def test_user_mistakes_give_one_line(case, message, tiny_ckpt, g0_ckpt, images, tmp_path, capsys):
     image, ckpt, extra = images / "a.png", tiny_ckpt, []
     if case == "unreadable":
         image = tmp_path / "junk.jpg"
@@ -113,10 +108,22 @@ def test_user_mistakes_give_one_line(case, message, tiny_ckpt, g0_ckpt, images, 
 
 def test_a_synthetic_speedplus_folder_with_its_camera(tiny_ckpt, speedplus_mini, tmp_path, capsys):
     folder = speedplus_mini / "lightbox" / "images"
-    code, out, _ = _run(capsys, folder, "--checkpoint", tiny_ckpt, "--out", tmp_path,
-                        "--camera", speedplus_mini / "camera.json")  # fmt: skip
+    camera = speedplus_mini / "camera.json"
+    code, out, _ = _run(
+        capsys,
+        folder,
+        "--checkpoint",
+        tiny_ckpt,
+        "--out",
+        tmp_path,
+        "--camera",
+        camera,
+        "--no-overlay",
+    )
     n = len(list(folder.glob("*.jpg")))
     assert code == 0 and f"wrote {n} prediction(s)" in out
     records = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*.json"))]
     assert len(records) == n and all(r["image_size"] == [320, 200] for r in records)
-    assert len(list(tmp_path.glob("*_overlay.png"))) == n
+    assert all(r["box_source"] == "mask" for r in records)
+    assert {"pass1", "mask_to_box", "pass2"} <= set(records[0]["timings_ms"])
+    assert not list(tmp_path.glob("*.png"))

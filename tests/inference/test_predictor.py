@@ -132,12 +132,17 @@ def test_bad_boxes(predictor, image, box, message):
         predictor.predict(image, bbox=box)
 
 
-def test_no_target_found(tiny_ckpt, image):
-    predictor = Predictor.from_checkpoint(tiny_ckpt)
-    with torch.no_grad():
-        predictor.model.mask_head.out.bias.fill_(-20.0)  # nothing is target
-    with pytest.raises(UserError, match="found no target.*--bbox"):
-        predictor.predict(image)
+def test_no_target_found(predictor, image):
+    bias = predictor.model.mask_head.out.bias
+    saved = bias.detach().clone()
+    try:
+        with torch.no_grad():
+            bias.fill_(-20.0)  # nothing is target
+        with pytest.raises(UserError, match="found no target.*--bbox"):
+            predictor.predict(image)
+    finally:
+        with torch.no_grad():
+            bias.copy_(saved)
 
 
 def test_variant_without_mask_head_asks_for_a_box(g0_ckpt, image):
@@ -153,8 +158,7 @@ def test_batched_pass_2_matches_single_predictions(predictor, image):
     boxes = torch.tensor([BOX, (100.0, 100.0, 400.0, 300.0), (1500.0, 800.0, 1900.0, 1150.0)])
     cam = default_camera()
     grays = [to_gray_float(image)] * 3
-    est = estimate_poses(predictor.model, grays, boxes, cam.K[None], cam.dist[None],
-                         predictor.spec)  # fmt: skip
+    est = estimate_poses(predictor.model, grays, boxes, cam.K[None], cam.dist[None], predictor.spec)
     for b in range(3):
         single = predictor.predict(image, bbox=boxes[b].tolist())
         np.testing.assert_allclose(est.t_cam_obj[b].numpy(), single.t_cam_obj, rtol=1e-5)

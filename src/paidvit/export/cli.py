@@ -15,7 +15,7 @@ def _export(args: argparse.Namespace) -> int:
     from .. import __version__
     from ..inference.images import InputSpec
     from ..train.checkpoint import load_model_from_checkpoint
-    from .onnx_export import DEFAULT_OPSET, check_export_target, export_onnx
+    from .onnx_export import DEFAULT_OPSET, check_export_target, export_onnx, graph_opset
     from .parity import PARITY_TOLERANCE, ParityError, check_parity
 
     opset = DEFAULT_OPSET if args.opset is None else args.opset
@@ -36,7 +36,8 @@ def _export(args: argparse.Namespace) -> int:
         "input_channels": "three identical grey channels, (x - mean) / std, x in [0, 1]",
     }
     path = export_onnx(model, args.out, opset=opset, exporter=args.exporter, metadata=metadata)
-    print(f"wrote {path} (opset {opset}, {args.exporter} exporter, input {spec.img_size}px)")
+    written = graph_opset(path)
+    print(f"wrote {path} (opset {written}, {args.exporter} exporter, input {spec.img_size}px)")
     try:
         report = check_parity(path, model, tolerance=tolerance)
     except ParityError as exc:
@@ -70,4 +71,4 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="largest allowed |onnxruntime - PyTorch| (default 1e-4)",
     )
     parser.add_argument("--raw", action="store_true", help="raw weights instead of the EMA")
-    parser.set_defaults(func=_export)  # fmt: skip
+    parser.set_defaults(func=_export)

@@ -94,13 +94,12 @@ def example_inputs(
 
 def _export(graph: PoseGraph, args: tuple[Tensor, ...], path: Path, opset: int, exporter: str):
     names = graph.output_names
+    common = dict(input_names=list(INPUT_NAMES), output_names=list(names), opset_version=opset)
     if exporter == "torchscript":
         axes = {name: {0: "batch"} for name in (*INPUT_NAMES, *names)}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # legacy-exporter deprecation and tracer notes
-            torch.onnx.export(graph, args, str(path), input_names=list(INPUT_NAMES),
-                              output_names=list(names), opset_version=opset,
-                              dynamic_axes=axes, dynamo=False)  # fmt: skip
+            torch.onnx.export(graph, args, str(path), dynamic_axes=axes, dynamo=False, **common)
         return
     try:
         import onnxscript  # noqa: F401
@@ -110,9 +109,8 @@ def _export(graph: PoseGraph, args: tuple[Tensor, ...], path: Path, opset: int, 
             "the default torchscript exporter does not"
         ) from None
     batch = torch.export.Dim("batch", min=1, max=4096)
-    torch.onnx.export(graph, args, str(path), input_names=list(INPUT_NAMES),
-                      output_names=list(names), opset_version=opset, dynamo=True,
-                      dynamic_shapes=tuple({0: batch} for _ in INPUT_NAMES))  # fmt: skip
+    shapes = tuple({0: batch} for _ in INPUT_NAMES)
+    torch.onnx.export(graph, args, str(path), dynamo=True, dynamic_shapes=shapes, **common)
 
 
 def check_export_target(path: str | Path, opset: int) -> Path:
@@ -156,5 +154,16 @@ def export_onnx(
         entry.key, entry.value = key, json.dumps(value)
     onnx.checker.check_model(proto)
     onnx.save(proto, str(path))
-    logger.info("exported %s (opset %d, %s exporter)", path, opset, exporter)
+    written = graph_opset(proto)
+    if written != opset:  # the dynamo exporter falls back to its own opset (18) when asked 17
+        logger.warning("%s: the %s exporter wrote opset %d, not %d", path, exporter, written, opset)
+    logger.info("exported %s (opset %d, %s exporter)", path, written, exporter)
     return path
+
+
+def graph_opset(model: str | Path | object) -> int:
+    """The default-domain opset of an ONNX model (a path or a loaded ``ModelProto``)."""
+    import onnx
+
+    proto = onnx.load(str(model)) if isinstance(model, str | Path) else model
+    return next(o.version for o in proto.opset_import if o.domain in ("", "ai.onnx"))

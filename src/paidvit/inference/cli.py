@@ -32,8 +32,10 @@ def _output_stems(images: list[Path]) -> list[str]:
     seen: set[str] = set()
     for image, stem in zip(images, stems, strict=True):
         if stem in seen:
-            raise UserError(f"{image}: another input has the same name {stem!r}; "
-                            "predict them into separate --out folders")  # fmt: skip
+            raise UserError(
+                f"{image}: another input has the same name {stem!r}; "
+                "predict them into separate --out folders"
+            )
         seen.add(stem)
     return stems
 
@@ -43,6 +45,7 @@ def _predict(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..data.speedplus import read_camera
+    from ..train.runtime import resolve_device
     from .images import list_images, read_image
     from .overlay import draw_pose_overlay
     from .predictor import Predictor, resolve_camera
@@ -53,11 +56,13 @@ def _predict(args: argparse.Namespace) -> int:
     camera = read_camera(args.camera) if args.camera is not None else None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    predictor = Predictor.from_checkpoint(args.checkpoint, args.device, use_ema=not args.raw)
+    device = resolve_device(args.device)
+    predictor = Predictor.from_checkpoint(args.checkpoint, device, use_ema=not args.raw)
     if args.mask_threshold is not None:
         predictor.mask_threshold = args.mask_threshold
-    for image, stem in tqdm(list(zip(images, stems, strict=True)), desc="predict", unit="img",
-                            disable=len(images) < 2):  # fmt: skip
+    for image, stem in tqdm(
+        list(zip(images, stems, strict=True)), desc="predict", unit="img", disable=len(images) < 2
+    ):
         start = time.perf_counter()
         gray = read_image(image)
         decode_ms = 1e3 * (time.perf_counter() - start)
@@ -69,13 +74,16 @@ def _predict(args: argparse.Namespace) -> int:
         (out / f"{stem}.json").write_text(json.dumps(record, indent=2) + "\n")
         if not args.no_overlay:
             cam = resolve_camera(camera, result.image_size, str(image))
-            picture = draw_pose_overlay(gray, result.R_cam_obj, result.t_cam_obj,
-                                        cam.K, cam.dist, result.box)  # fmt: skip
+            picture = draw_pose_overlay(
+                gray, result.R_cam_obj, result.t_cam_obj, cam.K, cam.dist, result.box
+            )
             cv2.imwrite(str(out / f"{stem}_overlay.png"), picture)
         if len(images) == 1:
             q, t = result.q_wxyz, result.t_cam_obj
-            print(f"{image}: q_wxyz {q.round(5).tolist()} t_cam_obj_m {t.round(4).tolist()} "
-                  f"(box from {result.box_source})")  # fmt: skip
+            print(
+                f"{image}: q_wxyz {q.round(5).tolist()} t_cam_obj_m {t.round(4).tolist()} "
+                f"(box from {result.box_source})"
+            )
     print(f"wrote {len(images)} prediction(s) to {out}")
     return 0
 
@@ -99,10 +107,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--bbox",
         metavar="x1,y1,x2,y2",
-        help="target box in full-image pixels; skips the localisation pass",
+        help="target box in full-image pixels (skips the localisation pass); "
+        "write --bbox=-0.5,... when x1 is negative",
     )
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+    parser.add_argument(
+        "--device", default="auto", help="torch device (default: auto = cuda if present, else cpu)"
+    )
     parser.add_argument("--raw", action="store_true", help="raw weights instead of the EMA")
     parser.add_argument(
         "--mask-threshold",
@@ -111,4 +122,4 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="mask probability threshold of the localisation pass (0.5)",
     )
     parser.add_argument("--no-overlay", action="store_true", help="skip the overlay PNGs")
-    parser.set_defaults(func=_predict)  # fmt: skip
+    parser.set_defaults(func=_predict)

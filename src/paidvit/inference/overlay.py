@@ -70,8 +70,9 @@ def draw_pose_overlay(
     edges = torch.tensor(TANGO_WIREFRAME_EDGES)  # (E, 2)
     wire = _segments_to_pixels(kp[edges[:, 0]], kp[edges[:, 1]], R, t, K_, dist_)
     origin = torch.zeros(3, 3, dtype=torch.float64)
-    axes = _segments_to_pixels(origin, AXIS_LENGTH_M * torch.eye(3, dtype=torch.float64),
-                               R, t, K_, dist_)  # fmt: skip
+    axes = _segments_to_pixels(
+        origin, AXIS_LENGTH_M * torch.eye(3, dtype=torch.float64), R, t, K_, dist_
+    )
     shift = 4  # sub-pixel drawing: coordinates in 1/16 px
     polys = [np.round(p * (1 << shift)).astype(np.int32) for p in wire]
     cv2.polylines(canvas, polys, False, (255, 255, 0), thick, cv2.LINE_AA, shift)

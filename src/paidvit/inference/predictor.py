@@ -26,13 +26,11 @@ from torch import Tensor, nn
 from ..constants import SPEEDPLUS_CAMERA_MATRIX, SPEEDPLUS_DIST_COEFFS, SPEEDPLUS_IMAGE_SIZE
 from ..data.speedplus import Camera, read_camera
 from ..errors import UserError
+from ..eval.predictions import POSE_OUTPUT_NAMES  # the 9 outputs' names, keys of ``sigma``
 from ..geometry import crop_from_box, rotmat_to_quat
 from .images import InputSpec, make_inputs, read_image, to_gray_float
 from .localization import MASK_THRESHOLD, localize
 from .timing import StageTimer
-
-POSE_OUTPUT_NAMES: tuple[str, ...] = ("Ux", "Uy", "Uz", *(f"r6d_{i}" for i in range(6)))
-"""Names of the 9 pose-head outputs ``[Ux, Uy, Uz, r6d(6)]`` (SPEC §5), keys of ``sigma``."""
 
 SIGMA_FD_STEP = 1e-5
 """Central-difference step in U for the propagation of σ to ``t_cam_obj``."""
@@ -192,10 +190,13 @@ def estimate_poses(
         R, t = model.recover(pose, K64, dist64, crops)
     logvar = out.pose_logvar
     return PoseEstimates(
-        R_cam_obj=R, t_cam_obj=t, pose=pose,
+        R_cam_obj=R,
+        t_cam_obj=t,
+        pose=pose,
         pose_logvar=None if logvar is None else logvar.detach().to("cpu", torch.float64),
-        boxes=boxes, crops=crops,
-    )  # fmt: skip
+        boxes=boxes,
+        crops=crops,
+    )
 
 
 class Predictor:
@@ -264,8 +265,9 @@ class Predictor:
         size = (int(gray.shape[1]), int(gray.shape[0]))
         cam = resolve_camera(camera, size, source)
         if bbox is None:
-            loc = localize(self.model, [gray], self.spec, threshold=self.mask_threshold,
-                           timer=timer)  # fmt: skip
+            loc = localize(
+                self.model, [gray], self.spec, threshold=self.mask_threshold, timer=timer
+            )
             if not bool(loc.found[0]):
                 raise UserError(
                     f"{source}: the mask head found no target (no pixel above "
@@ -275,8 +277,9 @@ class Predictor:
         else:
             box, box_source = validate_box(bbox, size, source), "user"
         K, dist = cam.K[None], cam.dist[None]  # (1, 3, 3), (1, 5)
-        est = estimate_poses(self.model, [gray], box[None], K, dist, self.spec, pad=self.pad,
-                             timer=timer)  # fmt: skip
+        est = estimate_poses(
+            self.model, [gray], box[None], K, dist, self.spec, pad=self.pad, timer=timer
+        )
         with timer("recovery"):
             result = self._result(est, K, dist, box_source, size)
         result.timings_ms = {**timer.ms, "total": timer.total_ms}
