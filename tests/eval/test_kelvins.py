@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,9 +29,7 @@ def _score_text(tmp_path: Path, root: Path, text: str | bytes) -> list[DomainPre
 
 
 def test_written_file_is_exactly_the_kelvins_format(tmp_path, label_root, label_predictions):
-    validation = label_predictions[0].__class__(
-        **{**label_predictions[0].__dict__, "domain": "synthetic/validation"}
-    )
+    validation = replace(label_predictions[0], domain="synthetic/validation")
     lines = _lines(tmp_path, [validation, *label_predictions])
     assert len(lines) == sum(len(p) for p in label_predictions)  # validation is not submitted
     for line in lines:
@@ -53,9 +52,7 @@ def test_round_trip_is_exact_and_matches_by_name(tmp_path, label_root, label_pre
 
 
 def test_writing_nothing_to_submit_is_an_error(tmp_path, label_predictions):
-    validation = label_predictions[0].__class__(
-        **{**label_predictions[0].__dict__, "domain": "synthetic/validation"}
-    )
+    validation = replace(label_predictions[0], domain="synthetic/validation")
     with pytest.raises(UserError, match="nothing to submit"):
         write_submission(tmp_path / "s.csv", [validation])
 

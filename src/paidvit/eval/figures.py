@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from ..constants import TANGO_KEYPOINTS_M, TANGO_WIREFRAME_EDGES
@@ -92,10 +93,12 @@ def _view_window(points: np.ndarray, size: tuple[int, int], pad: float) -> tuple
     return cx - s / 2, cx + s / 2, cy + s / 2, cy - s / 2
 
 
-def _draw_pose(ax, keypoints_uv, axes_uv, linestyle: str, colour: str, label: str) -> None:
+def _draw_pose(ax: Axes, keypoints_uv: np.ndarray, axes_uv: np.ndarray, linestyle: str,
+               colour: str) -> None:  # fmt: skip
+    """Wireframe edges, antenna tips (circles) and body axes of one pose."""
     for i, j in TANGO_WIREFRAME_EDGES:
         ax.plot(*keypoints_uv[[i, j]].T, linestyle=linestyle, color=colour, lw=1.4)
-    ax.plot(*keypoints_uv[8:].T, "o", color=colour, ms=3, mfc="none", label=label)
+    ax.plot(*keypoints_uv[8:].T, "o", color=colour, ms=3, mfc="none")
     for k in range(3):
         ax.plot(*axes_uv[[0, k + 1]].T, linestyle=linestyle, color=AXIS_COLOURS[k], lw=2.0)
 
@@ -108,8 +111,8 @@ def overlay_figure(case: PoseOverlay, pad: float = 1.6) -> Figure:
               interpolation="bilinear")  # fmt: skip
     kp_gt, ax_gt = _overlay_points(case.R_gt, case.t_gt, case.K, case.dist)
     kp_pr, ax_pr = _overlay_points(case.R_pred, case.t_pred, case.K, case.dist)
-    _draw_pose(ax, kp_gt, ax_gt, "-", GT_COLOUR, "ground truth")
-    _draw_pose(ax, kp_pr, ax_pr, "--", PRED_COLOUR, "prediction")
+    _draw_pose(ax, kp_gt, ax_gt, "-", GT_COLOUR)
+    _draw_pose(ax, kp_pr, ax_pr, "--", PRED_COLOUR)
     h, w = case.image.shape[:2]
     x0, x1, y0, y1 = _view_window(np.vstack([kp_gt, ax_gt, kp_pr]), (w, h), pad)
     ax.set_xlim(x0, x1)
@@ -124,9 +127,12 @@ def overlay_figure(case: PoseOverlay, pad: float = 1.6) -> Figure:
         va="bottom",
         bbox=dict(facecolor="black", alpha=0.6, lw=0),
     )
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.6)
+    handles = [Line2D([], [], color=GT_COLOUR, ls="-", label="ground truth"),
+               Line2D([], [], color=PRED_COLOUR, ls="--", label="prediction")]  # fmt: skip
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.6)
     ax.set_title(case.title, fontsize=9)
-    ax.set_axis_off()
+    ax.set_xticks([])
+    ax.set_yticks([])  # no set_axis_off: it would hide the black background too
     fig.tight_layout()
     return fig
 
