@@ -298,18 +298,20 @@ def write_json(result: Mapping[str, Any], out_dir: Path, stem: str) -> Path:
 def replace_section(text: str, name: str, body: str) -> str:
     """``text`` with the part between ``<!-- bench:NAME:start -->`` and ``…:end -->`` replaced.
 
-    The markers are kept; when they are missing, the marked section is inserted after
-    the first heading line (or at the top). Everything outside the markers is untouched.
+    The markers are kept; when they are missing, the marked section is inserted before
+    the first ``## `` heading (after the title and its introduction), or appended when
+    there is none. Everything outside the markers is untouched.
     """
     start, end = f"<!-- bench:{name}:start -->", f"<!-- bench:{name}:end -->"
-    block = f"{start}\n{body.strip()}\n{end}"
+    block = f"{start}\n{body.strip()}\n{end}\n"
     i, j = text.find(start), text.find(end)
     if i >= 0 and j > i:
-        return text[:i] + block + text[j + len(end) :]
+        tail = text[j + len(end) :]
+        return text[:i] + block + (tail[1:] if tail.startswith("\n") else tail)
     if i >= 0 or j >= 0:
         raise ValueError(f"unbalanced {name!r} markers in the document")
-    lines = text.splitlines(keepends=True)
-    at = next((k + 1 for k, line in enumerate(lines) if line.startswith("# ")), 0)
-    head, tail = "".join(lines[:at]), "".join(lines[at:])
-    sep = "\n" if head and not head.endswith("\n\n") else ""
-    return f"{head}{sep}{block}\n\n{tail.lstrip()}" if tail.strip() else f"{head}{sep}{block}\n"
+    match = re.search(r"^## ", text, re.MULTILINE)
+    if match is None:
+        head = text.rstrip("\n")
+        return f"{head}\n\n{block}" if head else block
+    return text[: match.start()] + block + "\n" + text[match.start() :]

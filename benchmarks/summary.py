@@ -97,15 +97,26 @@ def _rows(result: Mapping[str, Any]) -> list[str]:
 
 def render_summary(result: Mapping[str, Any]) -> str:
     """The summary section (Markdown) of one run's result dict (as written to JSON)."""
-    footer = [
-        "",
-        "Reproduce: `.venv/bin/python benchmarks/run.py --setting tiny` (ViT-Ti/16 at 64×64, "
-        "about a minute) or `--setting full` (ViT-B/16 at 224, batch 24, the paper's "
-        "protocol; minutes on a CPU); add `--update-docs` to rewrite this section. Every "
-        "run also writes its raw timings to `benchmarks/results/<setting>-<time>.json` "
-        "(git-ignored).",
-    ]
-    return "\n".join([*_header(result), *_rows(result), *footer])
+    return "\n".join([*_header(result), *_rows(result), "", *FOOTER])
+
+
+FOOTER = [
+    "Reproduce: `.venv/bin/python benchmarks/run.py --setting tiny --update-docs` (ViT-Ti/16 "
+    "at 64×64, batch 8: a smoke run of about a minute) or `--setting full` (below); every "
+    "run writes its raw timings to `benchmarks/results/<setting>-<time>.json` (git-ignored). "
+    "`--only a,d` runs some sections, `--repeats`/`--warmup` change the rounds, `--threads` "
+    "the thread count. The tiny setting's ratios are smoke-test numbers: its kernels are so "
+    "small that fixed per-op costs dominate, and 3 rounds on shared cores are noisy.",
+    "",
+    "**Full setting** (`--setting full`): ViT-B/16 at 224×224, the paper's batch 24, 1 "
+    "warm-up + 5 rounds, the same five sections, on the CPU. That is GPU-scale work: about "
+    "0.86 TFLOP per inference forward and 2.5 / 5.2 / 7.8 TFLOP per G0 / G3 / G3 "
+    "(fraction 1) training step (`torch.utils.flop_counter`), some 200 TFLOP for the whole "
+    "run: one to two hours on these 2 shared cores, where the ViT-B forward achieved "
+    "≈ 40 GFLOP/s; the time scales inversely with the achieved FLOP/s of (e). "
+    "`--setting full --only a,d --repeats 2` (inference and ONNX only) took 6 minutes here.",
+]
+"""Static text under the table: how to reproduce, and what the full setting costs."""
 
 
 def update_doc(markdown: str, path: Path = DOC_PATH) -> Path:

@@ -31,16 +31,19 @@ def test_interleaved_timing_alternates_order_and_drops_warmup(bench) -> None:
 
 def test_replace_section_keeps_everything_outside_the_markers(bench) -> None:
     common = bench("common")
-    others = "## Loader\n\nnumbers of another engineer | 1 | 2 |\n"
-    doc = "# Benchmarks\n\nintro\n\n" + others
-    once = common.replace_section(doc, "summary", "## Summary\n\nfirst")
-    assert once.startswith("# Benchmarks\n\n<!-- bench:summary:start -->\n## Summary\n\nfirst\n")
-    assert once.endswith("intro\n\n" + others)
-    twice = common.replace_section(once, "summary", "## Summary\n\nsecond")
+    head = "# Benchmarks\n\nintro of the document\n\n"
+    others = "## Loader\n\n<!-- bench:data:start -->\n| 1 | 2 |\n<!-- bench:data:end -->\n"
+    once = common.replace_section(head + others, "summary", "## Summary\n\nfirst")
+    block = "<!-- bench:summary:start -->\n## Summary\n\nfirst\n<!-- bench:summary:end -->\n"
+    assert once == head + block + "\n" + others
+    twice = common.replace_section(once, "summary", "## Summary\n\nsecond\n")
     assert twice == once.replace("first", "second")
-    assert twice.count("bench:summary:start") == 1
+    assert common.replace_section(twice, "data", "| 3 |") == twice.replace("| 1 | 2 |", "| 3 |")
     assert common.replace_section("", "summary", "x") == (
         "<!-- bench:summary:start -->\nx\n<!-- bench:summary:end -->\n"
+    )
+    assert common.replace_section("# T\n", "s", "x") == (
+        "# T\n\n<!-- bench:s:start -->\nx\n<!-- bench:s:end -->\n"
     )
     with pytest.raises(ValueError, match="unbalanced"):
         common.replace_section("<!-- bench:summary:start -->\n", "summary", "x")

@@ -12,7 +12,8 @@ from pathlib import Path
 from tests.benchmarks.conftest import BENCH_DIR
 
 OTHER_SECTION = (
-    "<!-- bench:model-tiny:start -->\nanother engineer's table\n<!-- bench:model-tiny:end -->\n"
+    "## Model\n\n<!-- bench:model-tiny:start -->\nanother engineer's table\n"
+    "<!-- bench:model-tiny:end -->\n"
 )
 
 
@@ -26,7 +27,7 @@ def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 def test_tiny_setting_end_to_end(tmp_path: Path, speedplus_mini: Path) -> None:
     """All five sections; the loader reads the session's small synthetic set (320×200)."""
     doc = tmp_path / "benchmarks.md"
-    doc.write_text("# Benchmarks\n\n" + OTHER_SECTION)
+    doc.write_text("# Benchmarks\n\nintro\n\n" + OTHER_SECTION)
     out = tmp_path / "results"
     proc = _run("--setting", "tiny", "--out", str(out), "--data", str(speedplus_mini),
                 "--update-docs", "--doc", str(doc), cwd=tmp_path)  # fmt: skip
@@ -45,8 +46,8 @@ def test_tiny_setting_end_to_end(tmp_path: Path, speedplus_mini: Path) -> None:
     assert machine["omp_wait_policy"] == os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
     assert machine["load_average_end"] is not None
     text = doc.read_text()
-    assert text.startswith("# Benchmarks\n\n<!-- bench:summary:start -->\n## Summary (one run)")
-    assert text.endswith(OTHER_SECTION)
+    assert text.startswith("# Benchmarks\n\nintro\n\n<!-- bench:summary:start -->\n## Summary")
+    assert text.endswith("<!-- bench:summary:end -->\n\n" + OTHER_SECTION)
     for letter in sections:
         assert f"| ({letter}) |" in text
     assert f"{machine['torch_threads']} threads" in text
