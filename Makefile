@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-slow lint format venv clean
+.PHONY: test test-slow lint format venv clean demo lab
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -13,6 +13,16 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 venv: $(STAMP)
+
+# The whole job on synthetic data (docs/demo.md): ~10 min on a 2-core CPU, GPU recipe on CUDA.
+# Extra options: make demo DEMO_ARGS="--out /tmp/demo --fresh".
+demo: $(STAMP)
+	$(PY) -m paidvit demo $(DEMO_ARGS)
+
+# The synthetic lab: full-SO(3) training for a wall-clock budget; re-run to continue.
+BUDGET ?= 2h
+lab: $(STAMP)
+	$(PY) -m paidvit lab --budget $(BUDGET) $(LAB_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

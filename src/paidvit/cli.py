@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.eval.cli",
     "paidvit.inference.cli",
     "paidvit.export.cli",
+    "paidvit.demo.cli",
 )
 """Modules providing commands, in the order ``paidvit --help`` lists them."""
 

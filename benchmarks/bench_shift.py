@@ -1,0 +1,261 @@
+"""Accuracy under illumination shift: G0 and G3 trained with one identical budget on the
+synthetic domain, evaluated on the synthetic validation, lightbox-like and sunlamp-like
+domains of the synthetic lab.
+
+::
+
+    python benchmarks/bench_shift.py --out /tmp/shift [--seeds 0 1] [--steps N]
+        [--poses uniform|corridor] [--device auto] [--write-docs] [--tiny]
+
+Both stages share everything but the stage switches: the lab recipe's backbone, input
+size, batch, schedule, dataset (one generated set), number of optimizer steps (so the
+same images and epochs) and seeds; G0 is the lab config with the keys on which
+``configs/g0.yaml`` and ``configs/g3.yaml`` differ set to G0's values. Each run is a
+resumable run folder (``OUT/runs/<stage>-seed<s>``): re-running the command continues
+the unfinished runs and only re-reads the finished ones. After every run the results so
+far go to ``OUT/shift.json`` and, with ``--write-docs``, to the "Accuracy under
+illumination shift" section of ``docs/benchmarks.md`` (pending runs listed as such).
+
+``--tiny`` is the CI smoke setting: the demo's smoke dataset and model, 2 steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from common import REPO_ROOT, machine_info, replace_section
+
+logger = logging.getLogger("benchmarks.shift")
+
+STAGES: tuple[str, ...] = ("g0", "g3")
+DOMAINS: tuple[str, ...] = ("synthetic/validation", "lightbox", "sunlamp")
+DEFAULT_STEPS = {"cpu": 300, "cuda": 20000}
+"""Optimizer steps per run by device type (CPU: a background hour on 2 cores)."""
+DOC = REPO_ROOT / "docs" / "benchmarks.md"
+SECTION = "shift"
+
+
+def _yaml_value(value: Any) -> str:
+    import yaml
+
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("\n...")
+
+
+def stage_switches(stage: str) -> tuple[str, ...]:
+    """``key=value`` overrides turning a G3-family config into ``stage`` (``g0`` … ``g3``).
+
+    The keys on which ``configs/<stage>.yaml`` and ``configs/g3.yaml`` differ, at the
+    stage's values (empty for ``g3``).
+    """
+    from paidvit.config import load_config
+    from paidvit.demo.runs import flat_config
+
+    target = flat_config(load_config(REPO_ROOT / "configs" / f"{stage}.yaml"))
+    g3 = flat_config(load_config(REPO_ROOT / "configs" / "g3.yaml"))
+    return tuple(f"{k}={_yaml_value(v)}" for k, v in sorted(target.items()) if g3.get(k) != v)
+
+
+def _row(stage: str, seed: int, table: dict[str, Any], seconds: float) -> dict[str, Any]:
+    from paidvit.eval.tables import protocol_terms
+
+    domains = {}
+    for name, row in table["domains"].items():
+        domains[name] = {
+            "E_R_deg_mean": row["E_R_deg"]["mean"],
+            "E_R_deg_median": row["E_R_deg"]["median"],
+            "E_t_m_mean": row["E_t_m"]["mean"],
+            "E_t_m_median": row["E_t_m"]["median"],
+            "score": protocol_terms(row)["S_pose"]["mean"],
+            "count": row["count"],
+        }
+    return {
+        "stage": stage.upper(),
+        "seed": seed,
+        "train_seconds": round(seconds, 1),
+        "domains": domains,
+    }
+
+
+def run_one(recipe, out: Path, stage: str, seed: int, steps: int, device: str) -> dict[str, Any]:
+    """Train (or resume, or reuse) one stage and seed, evaluate it; its result row."""
+    from paidvit.demo.pipeline import RunOptions, build_config
+    from paidvit.demo.runs import train_or_resume
+    from paidvit.eval.evaluation import EvalOptions, evaluate_checkpoint
+
+    name = f"{stage}-seed{seed}"
+    options = RunOptions(
+        out=out, device=device, overrides=(*stage_switches(stage), f"train.seed={seed}")
+    )
+    cfg = build_config(recipe, options, steps)
+    start = time.perf_counter()
+    train_or_resume(cfg, out / "runs" / name)
+    seconds = time.perf_counter() - start
+    evaluation = evaluate_checkpoint(
+        out / "runs" / name / "checkpoints" / "last.pt",
+        out / "data",
+        out / "eval" / name,
+        EvalOptions(domains=list(DOMAINS), device=device, report=False, progress=False),
+    )
+    return _row(stage, seed, evaluation.table, seconds)
+
+
+def budget_line(recipe, cfg, steps: int) -> str:
+    """The identical budget of every run, in words."""
+    bb, tc, spec = cfg.model.backbone, cfg.train, recipe.dataset
+    return (
+        f"{steps} optimizer steps × batch {tc.batch_size} = {steps * tc.batch_size} images "
+        f"(≈{steps * tc.batch_size / spec.n_train:.1f} epochs of {spec.n_train} synthetic "
+        f"{spec.size[0]}×{spec.size[1]} images), {bb.name} at {bb.img_size} px from random "
+        f"init, base LR {tc.base_lr:g}, EMA {tc.ema_decay:g}, poses: {spec.describe_poses()}"
+    )
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The docs section body: budget, machine, the per-domain table, pending runs."""
+    head = [
+        "stage",
+        "seed",
+        *(
+            f"{d.split('/')[-1]} {m}"
+            for d in DOMAINS
+            for m in ("E_R mean/median (°)", "E_t mean (m)", "score")
+        ),
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for row in result["rows"]:
+        cells = [row["stage"], str(row["seed"])]
+        for d in DOMAINS:
+            r = row["domains"][d]
+            cells += [
+                f"{r['E_R_deg_mean']:.1f} / {r['E_R_deg_median']:.1f}",
+                f"{r['E_t_m_mean']:.3f}",
+                f"{r['score']:.3f}",
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    m = result["machine"]
+    text = [
+        f"Budget of every run: {result['budget']}.",
+        "",
+        *lines,
+        "",
+        f"Runs done: {len(result['rows'])} of {len(result['planned'])}"
+        + (f"; pending: {', '.join(result['pending'])}" if result["pending"] else "")
+        + ".",
+        f"Machine: {m['cpu']} ({m['available_cores']} cores), CUDA: {m['cuda'] or 'none'}, "
+        f"torch {m['torch']}, git {m['git']}; {m['date_utc']}; load average at the start "
+        f"{m['load_average_start']}. Training seconds per run: "
+        + ", ".join(
+            f"{r['stage']}-seed{r['seed']} {r['train_seconds']:.0f} s" for r in result["rows"]
+        ),
+        f"Command: `{result['command']}`",
+    ]
+    return "\n".join(text)
+
+
+def write_docs(result: dict[str, Any], doc: Path = DOC) -> None:
+    doc.write_text(
+        replace_section(doc.read_text() if doc.is_file() else "", SECTION, markdown(result))
+    )
+
+
+def _recipe(args: argparse.Namespace, device_type: str):
+    from paidvit.demo.pipeline import smoke_recipe
+    from paidvit.demo.recipes import recipe_for
+
+    recipe = recipe_for("lab", device_type)
+    if args.poses is not None:
+        recipe = replace(recipe, dataset=replace(recipe.dataset, poses=args.poses))
+    if args.train_images is not None:
+        recipe = replace(recipe, dataset=replace(recipe.dataset, n_train=args.train_images))
+    return smoke_recipe(recipe) if args.tiny else recipe
+
+
+def _previous(out: Path) -> dict[tuple[str, int], dict[str, Any]]:
+    path = out / "shift.json"
+    if not path.is_file():
+        return {}
+    return {(r["stage"], r["seed"]): r for r in json.loads(path.read_text()).get("rows", [])}
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every stage × seed in turn, the results written after each one."""
+    import sys
+
+    from paidvit.demo.dataset import ensure_dataset
+    from paidvit.demo.pipeline import RunOptions, build_config
+    from paidvit.train.runtime import resolve_device
+
+    device_type = resolve_device(args.device).type
+    recipe = _recipe(args, device_type)
+    steps = args.steps or recipe.steps if args.tiny else args.steps or DEFAULT_STEPS[device_type]
+    out = Path(args.out)
+    ensure_dataset(out / "data", recipe.dataset, workers=args.workers, progress=False)
+    cfg = build_config(recipe, RunOptions(out=out, device=args.device), steps)
+    planned = [(stage, seed) for seed in args.seeds for stage in STAGES]
+    previous = _previous(out)
+    result = {
+        "budget": budget_line(recipe, cfg, steps),
+        "machine": machine_info(1),
+        "command": " ".join(["python", *sys.argv]),
+        "rows": [],
+        "planned": [f"{s.upper()}-seed{n}" for s, n in planned],
+    }
+    for stage, seed in planned:
+        result["pending"] = [
+            p
+            for p in result["planned"]
+            if p not in {f"{r['stage']}-seed{r['seed']}" for r in result["rows"]}
+        ]
+        row = run_one(recipe, out, stage, seed, steps, args.device)
+        if row["train_seconds"] < 1 and (row["stage"], seed) in previous:
+            row["train_seconds"] = previous[(row["stage"], seed)]["train_seconds"]
+        result["rows"].append(row)
+        result["pending"] = result["pending"][1:]
+        (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
+        if args.write_docs:
+            write_docs(result)
+        logger.info("%s-seed%d done: %s", stage, seed, json.dumps(row["domains"]))
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("::")[0].strip())
+    parser.add_argument("--out", required=True, help="output folder (data, runs, results)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds")
+    parser.add_argument(
+        "--steps", type=int, default=None, help=f"optimizer steps per run (default {DEFAULT_STEPS})"
+    )
+    parser.add_argument(
+        "--poses",
+        choices=("uniform", "corridor"),
+        default=None,
+        help="pose distribution (default: the lab's, full SO(3))",
+    )
+    parser.add_argument(
+        "--train-images",
+        type=int,
+        default=None,
+        help="training images to generate (default: the lab recipe's)",
+    )
+    parser.add_argument("--device", default="auto")
+    parser.add_argument("--workers", type=int, default=2, help="dataset generation processes")
+    parser.add_argument(
+        "--write-docs",
+        action="store_true",
+        help="update the section of docs/benchmarks.md after every run",
+    )
+    parser.add_argument("--tiny", action="store_true", help="CI smoke setting (seconds)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    run(args)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

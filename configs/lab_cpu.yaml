@@ -1,0 +1,10 @@
+# The synthetic lab on a CPU (`make lab` / `paidvit lab` without a GPU): the CPU demo's
+# model and objective (G3) on full-SO(3) data for hours; `paidvit lab` sets
+# train.max_steps/epochs from the budget. Checkpoints every ~5 min on 2 cores.
+_base_: demo_cpu.yaml
+train:
+  warmup_epochs: 0.5
+  ema_decay: 0.998
+  log_every_steps: 20
+  ckpt_every_steps: 200
+eval: {domains: [validation, lightbox, sunlamp]}

@@ -1,0 +1,52 @@
+"""Training budgets: durations like ``2h`` or ``90m``, and the step count that fills one.
+
+The lab trains for a wall-clock budget with a proper schedule (warm-up then cosine to the
+end), so the number of optimizer steps must be known when training starts: it is the
+budget times the measured rate of the real training step (:func:`steps_for_budget`),
+fixed in the run's config, so a resumed run keeps its schedule.
+"""
+
+from __future__ import annotations
+
+import re
+
+from ..errors import UserError
+
+_UNITS_S: dict[str, float] = {"s": 1.0, "m": 60.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+_DURATION = re.compile(r"\s*(\d+(?:\.\d+)?)\s*(s|min|m|h|d)?\s*")
+
+
+def parse_duration_s(text: str) -> float:
+    """``"2h"``, ``"90m"``, ``"45min"``, ``"30s"``, ``"1.5h"`` or plain seconds → seconds.
+
+    Several parts add up (``"1h30m"``). Raises :class:`UserError` naming the text.
+    """
+    total, pos = 0.0, 0
+    while pos < len(text):
+        match = _DURATION.match(text, pos)
+        if match is None or match.end() == pos:
+            raise UserError(f"--budget: cannot read {text!r} as a duration (e.g. 2h, 90m, 600s)")
+        total += float(match[1]) * _UNITS_S[match[2] or "s"]
+        pos = match.end()
+    if total <= 0:
+        raise UserError(f"--budget must be a positive duration, got {text!r}")
+    return total
+
+
+def format_duration(seconds: float) -> str:
+    """``5400`` → ``"1h30m"``; ``75`` → ``"1m15s"``."""
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    parts = [f"{h}h" if h else "", f"{m}m" if m else "", f"{s}s" if s or not (h or m) else ""]
+    return "".join(parts)
+
+
+def steps_for_budget(
+    budget_s: float, seconds_per_step: float, *, min_steps: int = 1, max_steps: int | None = None
+) -> int:
+    """The number of optimizer steps that fill ``budget_s`` at ``seconds_per_step``."""
+    if seconds_per_step <= 0:
+        raise ValueError(f"seconds_per_step must be positive, got {seconds_per_step}")
+    steps = max(min_steps, int(budget_s / seconds_per_step))
+    return steps if max_steps is None else min(steps, max_steps)

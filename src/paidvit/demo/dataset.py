@@ -1,0 +1,59 @@
+"""The demo's synthetic dataset: generated once per :class:`DatasetSpec`, then reused.
+
+``ROOT/demo_dataset.json`` records the spec a dataset was generated from; a later run
+with the same spec reuses the folder (the generator's output depends only on the spec),
+and a different spec regenerates it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+from .recipes import DatasetSpec
+
+logger = logging.getLogger(__name__)
+
+STAMP_NAME = "demo_dataset.json"
+
+
+def dataset_matches(root: Path, spec: DatasetSpec) -> bool:
+    """Whether ``root`` holds a complete dataset generated from ``spec``."""
+    stamp = root / STAMP_NAME
+    if not stamp.is_file() or not (root / "camera.json").is_file():
+        return False
+    try:
+        return json.loads(stamp.read_text()) == spec.to_dict()
+    except json.JSONDecodeError:
+        return False
+
+
+def ensure_dataset(root: str | Path, spec: DatasetSpec, *, workers: int, progress: bool) -> Path:
+    """Generate ``spec`` into ``root`` unless it is already there; returns ``root``.
+
+    The stamp is written last, so an interrupted generation is redone, not reused.
+    """
+    from ..synth import generate_dataset
+
+    root = Path(root)
+    if dataset_matches(root, spec):
+        logger.info("reusing the synthetic dataset in %s", root)
+        return root
+    (root / STAMP_NAME).unlink(missing_ok=True)
+    summary = generate_dataset(
+        root,
+        n_train=spec.n_train,
+        n_val=spec.n_val,
+        n_lightbox=spec.n_lightbox,
+        n_sunlamp=spec.n_sunlamp,
+        size=spec.size,
+        seed=spec.seed,
+        workers=workers,
+        progress=progress,
+        pose_sampler=spec.pose_sampler(),
+        overwrite=(root / "camera.json").is_file(),
+    )
+    logger.info("%s", summary.format().splitlines()[1])
+    (root / STAMP_NAME).write_text(json.dumps(spec.to_dict(), indent=1) + "\n")
+    return root

@@ -1,0 +1,97 @@
+"""Evaluate a demo or lab run: ``paidvit evaluate``'s tables and report, plus chance baselines.
+
+The model is scored by :func:`paidvit.eval.evaluation.evaluate_checkpoint` (EMA
+weights, ground-truth boxes, the official protocol per domain); the chance baselines
+(:mod:`paidvit.demo.baselines`) are scored on exactly the same crops; the HTML report
+carries the recipe, the pose distribution and the baselines in its metadata table.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..data import open_speedplus
+from .baselines import chance_baselines, crop_targets
+
+Summary = dict[str, float]
+
+
+@dataclass
+class RunEvaluation:
+    """Per domain: the model's score summary and each baseline's; the report's path."""
+
+    model: dict[str, Summary]
+    baselines: dict[str, dict[str, Summary]]
+    report: Path
+    paths: list[Path]
+
+
+def domain_baselines(
+    model, cfg, root, domains: Sequence[str], train_crops: int, seed: int
+) -> dict[str, dict[str, Summary]]:
+    """Chance baselines of every domain, from ``train_crops`` training crops' targets."""
+    from ..data.speedplus import canonical_split
+    from ..eval.runner import eval_dataset
+
+    train_records = root.split(canonical_split(cfg.data.train_split))
+    train = crop_targets(eval_dataset(model, cfg, train_records, root), train_crops, seed)
+    out = {}
+    for domain in domains:
+        test = crop_targets(eval_dataset(model, cfg, root.split(domain), root))
+        out[domain] = chance_baselines(
+            train,
+            test,
+            domain,
+            rotation_target=model.rotation_target,
+            depth_ref_m=model.depth_ref_m,
+            seed=seed,
+        )
+    return out
+
+
+def _baseline_meta(baselines: Mapping[str, Mapping[str, Summary]]) -> dict[str, str]:
+    meta = {}
+    for domain, named in baselines.items():
+        for name, s in named.items():
+            meta[f"chance ({name}), {domain}"] = (
+                f"median E_R {s['E_R_deg_median']:.1f}°, median e_t {s['e_t_median']:.4f}, "
+                f"score {s['score_mean']:.3f}"
+            )
+    return meta
+
+
+def evaluate_run(
+    checkpoint: Path,
+    data_root: Path,
+    out_dir: Path,
+    domains: Sequence[str],
+    *,
+    notes: Mapping[str, Any],
+    device: str,
+    progress: bool,
+    gradcam: bool,
+    baseline_train_crops: int = 500,
+) -> RunEvaluation:
+    """Evaluate ``checkpoint`` on ``domains``; the report's metadata gets ``notes`` and the
+    baselines."""
+    from ..eval.evaluation import EvalOptions, evaluate_checkpoint, write_report
+    from ..train import load_model_from_checkpoint
+    from ..train.runtime import resolve_device
+
+    options = EvalOptions(
+        domains=list(domains), device=device, report=False, gradcam=gradcam, progress=progress
+    )
+    evaluation = evaluate_checkpoint(checkpoint, data_root, out_dir, options)
+    model, cfg, _ = load_model_from_checkpoint(checkpoint, device=resolve_device(device))
+    root = open_speedplus(data_root)
+    baselines = domain_baselines(model, cfg, root, domains, baseline_train_crops, cfg.train.seed)
+    table = evaluation.table
+    table["meta"].update({**notes, **_baseline_meta(baselines)})
+    report = write_report(
+        model, cfg, root, table, evaluation.predictions, out_dir / "report", options
+    )
+    scores = {p.domain: p.scores().summary() for p in evaluation.predictions}
+    return RunEvaluation(scores, baselines, report, [*evaluation.paths, report])

@@ -1,0 +1,287 @@
+"""The demo and the lab, end to end: data → training → evaluation → report and summary.
+
+::
+
+    OUT/data/            the synthetic SPEED+-layout dataset (reused when unchanged)
+    OUT/run/             the training run folder (checkpoints, metrics.jsonl, TensorBoard)
+    OUT/eval/            metrics.json/.md, predictions.csv, report/index.html
+    OUT/summary.json     results, chance baselines, learning curve, phase times
+    OUT/summary.md       the same as Markdown
+
+Each phase resumes: an unchanged dataset is reused, an interrupted run continues from
+its last checkpoint, a finished run is only evaluated again. The demo trains a fixed
+number of steps (the same result on any machine); the lab turns a wall-clock budget
+into a step count on its first start (:mod:`paidvit.demo.calibrate`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from ..config import Config, load_config
+from ..errors import UserError
+from .budget import steps_for_budget
+from .dataset import ensure_dataset
+from .recipes import DatasetSpec, Recipe, recipe_for
+from .runs import read_metrics, run_state, train_or_resume
+from .summary import format_result, learning_curve
+
+logger = logging.getLogger(__name__)
+
+EVAL_DOMAINS: tuple[str, ...] = ("synthetic/validation", "lightbox", "sunlamp")
+BASELINE_TRAIN_CROPS = 500
+"""Training crops whose targets define the mean-target and random-draw baselines."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a demo or lab (command-line options).
+
+    Attributes:
+        out: the output folder. device: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``.
+        config: a config file instead of the recipe's. overrides: ``key=value`` items.
+        steps: optimizer steps instead of the recipe's (demo) or the budget's (lab).
+        budget_s: the lab's training budget in seconds (default: the recipe's).
+        workers: dataset generation processes. fresh: retrain from scratch.
+        smoke: a seconds-long version on a tiny dataset and model (tests, CI).
+        progress: progress bars. gradcam: Grad-CAM maps in the report.
+    """
+
+    out: Path
+    device: str = "auto"
+    config: str | None = None
+    overrides: tuple[str, ...] = ()
+    steps: int | None = None
+    budget_s: float | None = None
+    workers: int = 2
+    fresh: bool = False
+    smoke: bool = False
+    progress: bool = True
+    gradcam: bool = True
+
+
+@dataclass
+class RunResult:
+    """What a demo or lab run produced (also written to ``OUT/summary.json``)."""
+
+    recipe: Recipe
+    cfg: Config
+    model: dict[str, dict[str, float]]
+    baselines: dict[str, dict[str, dict[str, float]]]
+    records: list[dict[str, Any]]
+    report: Path
+    training: str
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+SMOKE_DATASET = DatasetSpec(n_train=16, n_val=4, n_lightbox=4, n_sunlamp=4, size=(320, 200))
+SMOKE_OVERRIDES: tuple[str, ...] = (
+    "model.backbone.img_size=64",
+    "model.pose_head.hidden_dim=32",
+    "model.mask_channels=16",
+    "train.batch_size=4",
+    "eval.batch_size=8",
+    "data.num_workers=0",
+    "train.warmup_epochs=0",
+)
+"""The smoke version: the recipe's config on a 64-px input, 4 images a batch."""
+
+
+def smoke_recipe(recipe: Recipe) -> Recipe:
+    """``recipe`` at a seconds-long scale: tiny dataset and model, 2 steps, 2 s budget."""
+    dataset = replace(SMOKE_DATASET, poses=recipe.dataset.poses)
+    return replace(
+        recipe,
+        name=f"{recipe.name}-smoke",
+        dataset=dataset,
+        steps=2,
+        budget_s=2.0,
+        overrides=(*recipe.overrides, *SMOKE_OVERRIDES),
+    )
+
+
+def _device_type(device: str) -> str:
+    from ..train.runtime import resolve_device
+
+    return resolve_device(device).type
+
+
+def select_recipe(kind: Literal["demo", "lab"], options: RunOptions) -> Recipe:
+    """The recipe for ``options.device`` (GPU recipe on CUDA), smoke-sized on request."""
+    recipe = recipe_for(kind, _device_type(options.device))
+    return smoke_recipe(recipe) if options.smoke else recipe
+
+
+def build_config(recipe: Recipe, options: RunOptions, steps: int) -> Config:
+    """The recipe's config with the options applied, training exactly ``steps`` steps."""
+    path = options.config or recipe.config_path()
+    cfg = load_config(path, [*recipe.overrides, *options.overrides])
+    cfg.data.root = str((options.out / "data").resolve())
+    cfg.train.device = options.device
+    per_epoch = recipe.dataset.n_train // cfg.train.batch_size
+    if per_epoch < 1:
+        raise UserError(f"{recipe.name}: fewer training images than train.batch_size")
+    cfg.train.max_steps = steps
+    cfg.train.epochs = math.ceil(steps / per_epoch)
+    return cfg
+
+
+def _notes(recipe: Recipe, cfg: Config) -> dict[str, str]:
+    """What the report and the screen say about the run."""
+    tc, bb = cfg.train, cfg.model.backbone
+    spec = recipe.dataset
+    return {
+        "recipe": recipe.name,
+        "what it shows": recipe.claim,
+        "pose distribution": spec.describe_poses(),
+        "training budget": (
+            f"{tc.max_steps} steps × {tc.batch_size} = {tc.max_steps * tc.batch_size} images "
+            f"(≈{tc.max_steps * tc.batch_size / spec.n_train:.1f} epochs of {spec.n_train}), "
+            f"{bb.name} at {bb.img_size} px, from random init, seed {tc.seed}"
+        ),
+        "data": f"synthetic {spec.size[0]}×{spec.size[1]}, seed {spec.seed}: train {spec.n_train}, "
+        f"validation {spec.n_val}, lightbox {spec.n_lightbox}, sunlamp {spec.n_sunlamp}",
+    }
+
+
+def _prepare_out(options: RunOptions) -> None:
+    import shutil
+
+    options.out.mkdir(parents=True, exist_ok=True)
+    if options.fresh:
+        for name in ("run", "eval"):
+            shutil.rmtree(options.out / name, ignore_errors=True)
+
+
+def _finish(
+    recipe: Recipe, cfg: Config, options: RunOptions, training: str, seconds: dict[str, float]
+) -> RunResult:
+    """Evaluate the run, write the summary files, return the result."""
+    from .evaluate import evaluate_run
+
+    start = time.perf_counter()
+    evaluation = evaluate_run(
+        options.out / "run" / "checkpoints" / "last.pt",
+        options.out / "data",
+        options.out / "eval",
+        EVAL_DOMAINS,
+        notes=_notes(recipe, cfg),
+        device=options.device,
+        progress=options.progress,
+        gradcam=options.gradcam,
+        baseline_train_crops=BASELINE_TRAIN_CROPS,
+    )
+    seconds["evaluate"] = time.perf_counter() - start
+    result = RunResult(
+        recipe,
+        cfg,
+        evaluation.model,
+        evaluation.baselines,
+        read_metrics(options.out / "run"),
+        evaluation.report,
+        training,
+        seconds,
+    )
+    write_summary(result, options.out)
+    return result
+
+
+def _data(recipe: Recipe, options: RunOptions, seconds: dict[str, float]) -> Path:
+    start = time.perf_counter()
+    root = ensure_dataset(
+        options.out / "data", recipe.dataset, workers=options.workers, progress=options.progress
+    )
+    seconds["data"] = time.perf_counter() - start
+    return root
+
+
+def _train(cfg: Config, options: RunOptions, seconds: dict[str, float]) -> str:
+    start = time.perf_counter()
+    training = train_or_resume(cfg, options.out / "run")
+    seconds["train"] = time.perf_counter() - start
+    return training
+
+
+def run_demo(options: RunOptions) -> RunResult:
+    """``paidvit demo``: the recipe's fixed number of steps, then evaluation and summary."""
+    recipe = select_recipe("demo", options)
+    _prepare_out(options)
+    seconds: dict[str, float] = {}
+    cfg = build_config(recipe, options, options.steps or recipe.steps or 1)
+    _data(recipe, options, seconds)
+    training = _train(cfg, options, seconds)
+    return _finish(recipe, cfg, options, training, seconds)
+
+
+def lab_config(recipe: Recipe, options: RunOptions) -> Config:
+    """A new lab run's config (steps from the budget), or the stored one of a started run."""
+    from ..data import open_speedplus
+    from .calibrate import seconds_per_step
+
+    run_dir = options.out / "run"
+    if run_state(run_dir) != "new":
+        if options.budget_s is not None or options.steps is not None or options.overrides:
+            logger.warning(
+                "%s: continuing the started run with its own config and budget; "
+                "--budget/--steps/--set are ignored (pass --fresh to restart)",
+                run_dir,
+            )
+        cfg = load_config(run_dir / "config.yaml")
+        cfg.data.root = str((options.out / "data").resolve())
+        return cfg
+    if options.steps is not None:
+        return build_config(recipe, options, options.steps)
+    probe = build_config(recipe, options, 1)
+    per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
+    budget = options.budget_s or recipe.budget_s or 3600.0
+    steps = steps_for_budget(budget, per_step)
+    logger.info("lab budget %.0f s at %.3f s/step: %d steps", budget, per_step, steps)
+    return build_config(recipe, options, steps)
+
+
+def run_lab(options: RunOptions) -> RunResult:
+    """``paidvit lab``: train for a wall-clock budget (resumable), then evaluate."""
+    recipe = select_recipe("lab", options)
+    _prepare_out(options)
+    seconds: dict[str, float] = {}
+    _data(recipe, options, seconds)
+    cfg = lab_config(recipe, options)
+    training = _train(cfg, options, seconds)
+    return _finish(recipe, cfg, options, training, seconds)
+
+
+def result_dict(result: RunResult) -> dict[str, Any]:
+    """The JSON form of a result (``OUT/summary.json``)."""
+    curve = learning_curve(result.records)
+    return {
+        "recipe": result.recipe.name,
+        "notes": _notes(result.recipe, result.cfg),
+        "dataset": result.recipe.dataset.to_dict(),
+        "training": result.training,
+        "model": result.model,
+        "baselines": result.baselines,
+        "learning_curve": {
+            k: None if v is None else [{"step": p.step, "value": p.value} for p in v]
+            for k, v in (
+                ("loss", curve.loss),
+                ("val_E_R_deg_median", curve.val_E_R_deg),
+                ("val_e_t_median", curve.val_e_t),
+            )
+        },
+        "report": str(result.report),
+        "seconds": {k: round(v, 1) for k, v in result.seconds.items()},
+    }
+
+
+def write_summary(result: RunResult, out: Path) -> list[Path]:
+    """``OUT/summary.json`` and ``OUT/summary.md``."""
+    paths = [out / "summary.json", out / "summary.md"]
+    paths[0].write_text(json.dumps(result_dict(result), indent=1) + "\n")
+    paths[1].write_text(format_result(result, markdown=True) + "\n")
+    return paths

@@ -1,0 +1,159 @@
+"""What a demo or lab run prints and writes: results beside the chance baselines, the
+learning curve's start and end, and the report's path.
+
+Every number comes from :meth:`paidvit.metrics.PoseScores.summary` dicts (the model's
+predictions, or a baseline's) and from the run's ``metrics.jsonl``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from ..eval.tables import markdown_table
+
+if TYPE_CHECKING:
+    from .pipeline import RunResult
+
+Summary = Mapping[str, float]
+MODEL_ROW = "PAID-ViT"
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("E_R median (°)", "E_R_deg_median", "{:.1f}"),
+    ("E_R mean (°)", "E_R_deg_mean", "{:.1f}"),
+    ("e_t median", "e_t_median", "{:.4f}"),
+    ("E_t median (m)", "E_t_m_median", "{:.3f}"),
+    ("score", "score_mean", "{:.3f}"),
+)
+"""(header, summary key, format) of the results table; ``score`` is the official domain score."""
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """One point of the learning curve: a step and its logged value."""
+
+    step: int
+    value: float
+
+
+@dataclass(frozen=True)
+class LearningCurve:
+    """The start and end of a run's curves (None where the run logged nothing).
+
+    Attributes:
+        loss: first and last logged training loss.
+        val_E_R_deg, val_e_t: first and last validation median E_R (°) and median e_t on
+            ``split``.
+        split: the validation split the curve follows.
+        val_points: how many validations the run logged on it.
+    """
+
+    loss: tuple[CurvePoint, CurvePoint] | None
+    val_E_R_deg: tuple[CurvePoint, CurvePoint] | None
+    val_e_t: tuple[CurvePoint, CurvePoint] | None
+    split: str
+    val_points: int
+
+
+def _ends(records: Sequence[Mapping[str, Any]], key: str) -> tuple[CurvePoint, CurvePoint] | None:
+    points = [CurvePoint(int(r["step"]), float(r[key])) for r in records if key in r]
+    return (points[0], points[-1]) if points else None
+
+
+def learning_curve(
+    records: Sequence[Mapping[str, Any]], split: str = "synthetic/validation"
+) -> LearningCurve:
+    """The curve ends from ``metrics.jsonl`` records (:func:`paidvit.demo.runs.read_metrics`)."""
+    train = [r for r in records if r.get("event") == "train"]
+    val = [r for r in records if r.get("event") == "val" and r.get("split") == split]
+    return LearningCurve(
+        loss=_ends(train, "loss"),
+        val_E_R_deg=_ends(val, "E_R_deg_median"),
+        val_e_t=_ends(val, "e_t_median"),
+        split=split,
+        val_points=len(val),
+    )
+
+
+def _arrow(ends: tuple[CurvePoint, CurvePoint] | None, fmt: str) -> str:
+    if ends is None:
+        return "not logged"
+    a, b = ends
+    return f"{fmt.format(a.value)} (step {a.step}) → {fmt.format(b.value)} (step {b.step})"
+
+
+def format_curve(curve: LearningCurve) -> list[str]:
+    """Three lines: training loss, validation median E_R and median e_t, start → end."""
+    where = f"{curve.split}, {curve.val_points} validations"
+    return [
+        f"  training loss:           {_arrow(curve.loss, '{:.3f}')}",
+        f"  median E_R ({where}): {_arrow(curve.val_E_R_deg, '{:.1f}°')}",
+        f"  median e_t ({where}): {_arrow(curve.val_e_t, '{:.4f}')}",
+    ]
+
+
+def results_rows(
+    model: Mapping[str, Summary], baselines: Mapping[str, Mapping[str, Summary]]
+) -> tuple[list[str], list[list[str]]]:
+    """Header and rows: per domain, the model's row then each chance baseline's."""
+    header = ["domain", "predictor", *(name for name, _, _ in COLUMNS)]
+    rows = []
+    for domain, summary in model.items():
+        named = [(MODEL_ROW, summary)]
+        named += [(f"chance: {n}", s) for n, s in baselines.get(domain, {}).items()]
+        for label, s in named:
+            rows.append([domain, label, *(fmt.format(s[key]) for _, key, fmt in COLUMNS)])
+    return header, rows
+
+
+def results_markdown(
+    model: Mapping[str, Summary], baselines: Mapping[str, Mapping[str, Summary]]
+) -> str:
+    """The results table as GitHub Markdown."""
+    return markdown_table(*results_rows(model, baselines))
+
+
+def verdict(model: Summary, baselines: Mapping[str, Summary]) -> tuple[bool, str]:
+    """Whether the model beats every chance baseline on median E_R and median e_t, and a line."""
+    best_R = min(s["E_R_deg_median"] for s in baselines.values())
+    best_t = min(s["e_t_median"] for s in baselines.values())
+    ok = model["E_R_deg_median"] < best_R and model["e_t_median"] < best_t
+    line = (
+        f"median E_R {model['E_R_deg_median']:.1f}° vs best chance {best_R:.1f}° "
+        f"(×{best_R / max(model['E_R_deg_median'], 1e-9):.1f}); median e_t "
+        f"{model['e_t_median']:.4f} vs best chance {best_t:.4f} "
+        f"(×{best_t / max(model['e_t_median'], 1e-12):.1f}) — "
+        + ("better than chance" if ok else "NOT better than chance")
+    )
+    return ok, line
+
+
+def _phase_times(seconds: Mapping[str, float]) -> str:
+    from .budget import format_duration
+
+    return ", ".join(f"{name} {format_duration(s)}" for name, s in seconds.items())
+
+
+def format_result(result: RunResult, markdown: bool = False) -> str:
+    """The text ``paidvit demo`` / ``paidvit lab`` print (and ``summary.md``)."""
+    from .pipeline import _notes
+
+    notes = _notes(result.recipe, result.cfg)
+    title = f"paidvit {result.recipe.name}: {notes['what it shows']}"
+    lines = [f"# {title}" if markdown else title, ""]
+    lines += [f"- {k}: {v}" for k, v in notes.items() if k not in ("recipe", "what it shows")]
+    lines += [f"- training: {result.training}; time: {_phase_times(result.seconds)}", ""]
+    lines += [results_markdown(result.model, result.baselines), ""]
+    lines += [
+        "score = official SPEED+ score (mean e_t + e_q); official thresholds on lightbox and "
+        "sunlamp, off on synthetic validation. Chance baselines see the same crops "
+        "(see paidvit.demo.baselines).",
+        "",
+        "learning curve (start → end):",
+        *format_curve(learning_curve(result.records)),
+        "",
+    ]
+    for domain, summary in result.model.items():
+        lines.append(f"{domain}: {verdict(summary, result.baselines[domain])[1]}")
+    lines += ["", f"report: {result.report}"]
+    return "\n".join(lines)

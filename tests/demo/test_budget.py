@@ -1,0 +1,52 @@
+"""Durations and the step count of a budget."""
+
+from __future__ import annotations
+
+import pytest
+
+from paidvit.demo.budget import format_duration, parse_duration_s, steps_for_budget
+from paidvit.errors import UserError
+
+
+@pytest.mark.parametrize(
+    "text, seconds",
+    [
+        ("2h", 7200),
+        ("90m", 5400),
+        ("45min", 2700),
+        ("30s", 30),
+        ("600", 600),
+        ("1.5h", 5400),
+        ("1h30m", 5400),
+        (" 2 h ", 7200),
+    ],
+)
+def test_parse_duration(text, seconds):
+    assert parse_duration_s(text) == pytest.approx(seconds)
+
+
+@pytest.mark.parametrize("text", ["", "two hours", "2x", "-5m", "0s", "h"])
+def test_bad_durations_are_user_errors_naming_the_text(text):
+    with pytest.raises(UserError, match="--budget"):
+        parse_duration_s(text)
+
+
+@pytest.mark.parametrize("seconds", [5400, 75, 3600, 59, 86399])
+def test_format_duration_round_trips(seconds):
+    assert parse_duration_s(format_duration(seconds)) == seconds
+
+
+def test_format_duration_examples():
+    assert (format_duration(5400), format_duration(75), format_duration(0)) == (
+        "1h30m",
+        "1m15s",
+        "0s",
+    )
+
+
+def test_steps_fill_the_budget():
+    assert steps_for_budget(3600, 1.5) == 2400
+    assert steps_for_budget(1, 10.0, min_steps=5) == 5
+    assert steps_for_budget(3600, 0.1, max_steps=1000) == 1000
+    with pytest.raises(ValueError):
+        steps_for_budget(10, 0.0)
