@@ -72,6 +72,7 @@ def _other_version(tiny_ckpt, tmp_path):
         ("bad_box", "--bbox expects x1,y1,x2,y2"),
         ("other_version", "checkpoint format 99 written by paidvit 9.0.0"),
         ("not_a_checkpoint", "x.pt: not a paidvit checkpoint"),
+        ("text_file", "notes.pt: not a readable paidvit checkpoint"),
         ("wrong_size", "320x200 but the default SPEED\\+ camera"),
         ("no_mask_head", "no mask head.*--bbox"),
     ],
@@ -94,6 +95,9 @@ def test_user_mistakes_give_one_line(case, message, tiny_ckpt, g0_ckpt, images, 
     elif case == "not_a_checkpoint":
         ckpt = tmp_path / "x.pt"
         torch.save({"state_dict": {}}, ckpt)
+    elif case == "text_file":
+        ckpt = tmp_path / "notes.pt"
+        ckpt.write_text("hello")
     elif case == "wrong_size":
         image = tmp_path / "small.png"
         cv2.imwrite(str(image), np.zeros((200, 320), np.uint8))
