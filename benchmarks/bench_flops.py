@@ -20,17 +20,19 @@ import logging
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import torch
-
-from common import (
+from common import (  # first: it sets OMP_WAIT_POLICY=PASSIVE before torch loads
     SETTINGS,
     Setting,
     Timing,
     build_stage_model,
+    omp_wait_policy,
     ratio,
     set_threads,
     time_interleaved,
 )
+
+# isort: split
+import torch
 
 logger = logging.getLogger(__name__)
 
@@ -143,7 +145,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="default: available cores")
     args = parser.parse_args()
     threads = set_threads(args.threads)
-    print(f"torch threads: {threads}")
+    print(f"torch threads: {threads}, OpenMP wait policy: {omp_wait_policy()}")
     for line in format_flops(measure_flops(SETTINGS[args.setting])):
         print(line)
 

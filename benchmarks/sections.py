@@ -68,7 +68,8 @@ def inference(ctx: Context) -> Section:
         ratio=1 + raw["inference_overhead"],
         meaning="time of the whole crop → pose forward relative to the backbone alone "
         "(same backbone instance and batch; goal ≤ 1.05×)",
-        absolute=f"{_ms(paid)} vs {_ms(bare)} per batch of {ctx.setting.batch_size}; FLOPs "
+        absolute=f"{_ms(paid)} vs {_ms(bare)} per batch of {ctx.setting.batch_size}; process "
+        f"CPU time {1 + raw['inference_overhead_cpu']:.3f}×, FLOPs "
         f"{1 + raw['inference_overhead_flops']:.3f}×",
         rounds=round_ratios(paid["samples_s"], bare["samples_s"]),
     )
@@ -89,7 +90,8 @@ def train_step(ctx: Context) -> Section:
             "plain + strong + rotated views vs the FastPose-style baseline"
             + (" (goal ≤ 2.2×)" if fraction == "0.5" else " (every sample's extra views)"),
             absolute=f"{_ms(rows[row])} vs {_ms(rows['g0_step'])} per step of "
-            f"{ctx.setting.batch_size} images; FLOPs {raw[key + '_flops']:.2f}×",
+            f"{ctx.setting.batch_size} images; process CPU time {raw[key + '_cpu']:.2f}×, "
+            f"FLOPs {raw[key + '_flops']:.2f}×",
             rounds=round_ratios(rows[row]["samples_s"], rows["g0_step"]["samples_s"]),
         )
         for fraction, row, key in (

@@ -25,12 +25,14 @@ def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 
 
 def test_tiny_setting_end_to_end(tmp_path: Path, speedplus_mini: Path) -> None:
-    """All five sections; the loader reads the session's small synthetic set (320×200)."""
+    """All five sections, one timed round each (the test checks the plumbing, not the
+    numbers); the loader reads the session's small synthetic set (320×200)."""
     doc = tmp_path / "benchmarks.md"
     doc.write_text("# Benchmarks\n\nintro\n\n" + OTHER_SECTION)
     out = tmp_path / "results"
-    proc = _run("--setting", "tiny", "--out", str(out), "--data", str(speedplus_mini),
-                "--update-docs", "--doc", str(doc), cwd=tmp_path)  # fmt: skip
+    proc = _run("--setting", "tiny", "--warmup", "0", "--repeats", "1", "--out", str(out),
+                "--data", str(speedplus_mini), "--update-docs", "--doc", str(doc),
+                cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     (path,) = out.glob("tiny-*.json")
     result = json.loads(path.read_text())
