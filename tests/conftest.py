@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import pytest
+# OpenMP threads that spin while waiting make every test many times slower when the
+# cores are shared (a DDP test's two ranks, a loader worker beside the main process).
+# Set before torch is first imported, so libgomp reads it; an explicit setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import pytest  # noqa: E402  (after the environment above)
 
 SPEEDPLUS_MINI_SIZE = (320, 200)
 SPEEDPLUS_MINI_COUNTS = {"n_train": 12, "n_val": 6, "n_lightbox": 6, "n_sunlamp": 6}
