@@ -3,7 +3,8 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_model.py [--setting tiny|full] [--backbone NAME]
-        [--img-size S] [--batch B] [--threads N] [--repeats R] [--write-docs]
+        [--img-size S] [--batch B] [--threads N] [--repeats R] [--only inference|training]
+        [--write-docs]
     .venv/bin/python benchmarks/bench_model.py --model-card   # params and FLOPs per variant
 
 * **Inference overhead**: the PAID-ViT inference path (G3 in eval mode: backbone, IDTD
@@ -14,8 +15,11 @@ Usage::
   the batch) against one G0 step (plain view only) on the same batch size. Goal ≤ 2.2×.
   G3 with ``consistency_fraction=1`` is timed too, for reference.
 
-Both comparisons are timed interleaved in one process (see ``common``) and reported with
-FLOPs counted by ``torch.utils.flop_counter`` (a load-independent cross-check).
+Both comparisons are timed interleaved in one process (see ``common``) and reported as
+three ratios: median wall-clock time, process CPU time of the best round (with one torch
+thread, the time on an idle core), and FLOPs from ``torch.utils.flop_counter``.
+``--write-docs`` replaces this run's own ``bench:model-<setting>[-<only>]`` section of
+``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -23,7 +27,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import statistics
 import time
 from collections.abc import Callable
 from typing import Any
@@ -99,8 +102,8 @@ def train_step_workload(setting: Setting, stage: str = "g3", *extra: str) -> Cal
 def _compare(fns: dict[str, Callable[[], object]], setting: Setting) -> dict[str, Any]:
     """FLOPs, wall-clock and process CPU seconds of each callable, timed interleaved.
 
-    With one torch thread the process CPU time approximates the time on an idle core,
-    the steadier figure when the cores are shared with other jobs.
+    With one torch thread the process CPU time of the best round approximates the time
+    on an idle core: the steadier figure when the cores are shared with other jobs.
     """
     flops = {name: count_flops(fn) for name, fn in fns.items()}
     cpu: dict[str, list[float]] = {name: [] for name in fns}
@@ -119,7 +122,7 @@ def _compare(fns: dict[str, Callable[[], object]], setting: Setting) -> dict[str
     return {
         name: {
             "flops": flops[name],
-            "cpu_median_s": statistics.median(cpu[name][setting.warmup :]),
+            "cpu_min_s": min(cpu[name][setting.warmup :]),
             **timings[name].to_dict(),
         }
         for name in fns
@@ -129,7 +132,7 @@ def _compare(fns: dict[str, Callable[[], object]], setting: Setting) -> dict[str
 def _ratios(rows: dict[str, Any], num: str, den: str) -> dict[str, float]:
     return {
         "time": ratio(rows[num]["median_s"], rows[den]["median_s"]),
-        "cpu": ratio(rows[num]["cpu_median_s"], rows[den]["cpu_median_s"]),
+        "cpu": ratio(rows[num]["cpu_min_s"], rows[den]["cpu_min_s"]),
         "flops": ratio(rows[num]["flops"], rows[den]["flops"]),
     }
 
@@ -172,20 +175,23 @@ def _signed(x: float) -> str:
 
 def format_result(setting: Setting, result: dict[str, Any], info: dict[str, Any]) -> str:
     """A Markdown block for ``docs/benchmarks.md``."""
-    inf, tr = result["inference"], result["training"]
-    o = {k: result[f"inference_overhead{k}"] for k in ("", "_cpu", "_flops")}
-    g3 = {k: result[f"g3_over_g0{k}"] for k in ("", "_cpu", "_flops")}
-    f1 = {k: result[f"g3_f1_over_g0{k}"] for k in ("", "_cpu", "_flops")}
-    table = [
-        ("bare timm `forward_features`", inf["bare_forward_features"], "1", "1", "1", ""),
-        ("PAID-ViT inference path (G3, eval)", inf["paidvit_inference"],
-         _signed(o[""]), _signed(o["_cpu"]), _signed(o["_flops"]), "≤ +5 %"),
-        ("G0 training step (plain view)", tr["g0_step"], "1", "1", "1", ""),
-        ("G3 training step (3 views, fraction 0.5)", tr["g3_step"],
-         f"{g3['']:.2f}×", f"{g3['_cpu']:.2f}×", f"{g3['_flops']:.2f}×", "≤ 2.2×"),
-        ("G3 training step (3 views, fraction 1.0)", tr["g3_step_fraction_1"],
-         f"{f1['']:.2f}×", f"{f1['_cpu']:.2f}×", f"{f1['_flops']:.2f}×", "reference"),
-    ]  # fmt: skip
+    table = []
+    if "inference" in result:
+        inf = result["inference"]
+        o = [_signed(result[f"inference_overhead{k}"]) for k in ("", "_cpu", "_flops")]
+        table += [
+            ("bare timm `forward_features`", inf["bare_forward_features"], "1", "1", "1", ""),
+            ("PAID-ViT inference path (G3, eval)", inf["paidvit_inference"], *o, "≤ +5 %"),
+        ]
+    if "training" in result:
+        tr = result["training"]
+        g3 = [f"{result[f'g3_over_g0{k}']:.2f}×" for k in ("", "_cpu", "_flops")]
+        f1 = [f"{result[f'g3_f1_over_g0{k}']:.2f}×" for k in ("", "_cpu", "_flops")]
+        table += [
+            ("G0 training step (plain view)", tr["g0_step"], "1", "1", "1", ""),
+            ("G3 training step (3 views, fraction 0.5)", tr["g3_step"], *g3, "≤ 2.2×"),
+            ("G3 training step (3 views, fraction 1.0)", tr["g3_step_fraction_1"], *f1, "ref."),
+        ]
     lines = [
         f"**{setting.name}**: `{' '.join(setting.overrides)}`, batch {setting.batch_size}, "
         f"{setting.repeats} interleaved rounds after {setting.warmup} warm-up; "
@@ -194,17 +200,19 @@ def format_result(setting: Setting, result: dict[str, Any], info: dict[str, Any]
         f"{info['date_utc']}, git {info['git']}, load average at start "
         f"{info['load_average_start']}.",
         "",
-        "| measurement | wall (median) | CPU s (median) | GFLOP | ratio wall | ratio CPU "
+        "| measurement | wall (median) | CPU (best round) | GFLOP | ratio wall | ratio CPU "
         "| ratio FLOPs | goal |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for label, row, r_wall, r_cpu, r_flops, goal in table:
-        lines.append(
-            f"| {label} | {1e3 * row['median_s']:.1f} ms (spread {100 * row['spread']:.0f} %) "
-            f"| {1e3 * row['cpu_median_s']:.1f} ms | {row['flops'] / 1e9:.2f} | {r_wall} "
-            f"| {r_cpu} | {r_flops} | {goal} |"
-        )
+    for label, row, *ratios in table:
+        wall = f"{1e3 * row['median_s']:.1f} ms (spread {100 * row['spread']:.0f} %)"
+        cpu = f"{1e3 * row['cpu_min_s']:.1f} ms"
+        lines.append(_md_row(label, wall, cpu, f"{row['flops'] / 1e9:.2f}", *ratios))
     return "\n".join(lines)
+
+
+def _md_row(*cells: str) -> str:
+    return "| " + " | ".join(cells) + " |"
 
 
 def model_card() -> str:
@@ -224,10 +232,9 @@ def model_card() -> str:
         with torch.no_grad():
             inference = count_flops(lambda m=model, x=image: m.eval()(x))
             training = count_flops(lambda m=model, x=image: m.train()(x))
+        params = (count_parameters(model) / 1e6, count_parameters(model.backbone) / 1e6)
         rows.append(
-            f"| {stage} | {count_parameters(model) / 1e6:.2f} | "
-            f"{count_parameters(model.backbone) / 1e6:.2f} | {inference / 1e9:.2f} | "
-            f"{training / 1e9:.2f} |"
+            _md_row(stage, *(f"{x:.2f}" for x in (*params, inference / 1e9, training / 1e9)))
         )
     return "\n".join(rows)
 
@@ -240,6 +247,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, help="batch size (overrides the setting's)")
     parser.add_argument("--repeats", type=int, help="timed rounds (overrides the setting's)")
     parser.add_argument("--threads", type=int, default=None, help="default: available cores")
+    parser.add_argument("--only", choices=("inference", "training"), help="one comparison")
     parser.add_argument("--write-docs", action="store_true", help="update docs/benchmarks.md")
     parser.add_argument("--model-card", action="store_true", help="print the model-card table")
     args = parser.parse_args()
@@ -249,10 +257,15 @@ def main() -> None:
         return
     setting = _customised(SETTINGS[args.setting], args)
     info = machine_info(threads)
-    block = format_result(setting, measure(setting), info)
+    measures = {"inference": measure_inference, "training": measure_training}
+    chosen = [measures[args.only]] if args.only else list(measures.values())
+    result: dict[str, Any] = {}
+    for fn in chosen:
+        result.update(fn(setting))
+    block = format_result(setting, result, info)
     print(block)
     if args.write_docs:
-        _write_docs(setting.name, block)
+        _write_docs(setting.name + (f"-{args.only}" if args.only else ""), block, args)
 
 
 def _customised(setting: Setting, args: argparse.Namespace) -> Setting:
@@ -271,7 +284,14 @@ def _customised(setting: Setting, args: argparse.Namespace) -> Setting:
     return dataclasses.replace(setting, name=name, **changes)  # type: ignore[arg-type]
 
 
-def _write_docs(name: str, block: str) -> None:
+def _write_docs(name: str, block: str, args: argparse.Namespace) -> None:
+    """Replace this run's own section of ``docs/benchmarks.md`` (nothing else)."""
+    command = " ".join(
+        f"--{k.replace('_', '-')} {v}" if v is not True else f"--{k.replace('_', '-')}"
+        for k, v in vars(args).items()
+        if v not in (None, False)
+    )
+    block += f"\n\nCommand: `.venv/bin/python benchmarks/bench_model.py {command}`"
     text = DOCS.read_text() if DOCS.is_file() else "# Benchmarks\n"
     DOCS.write_text(replace_section(text, f"model-{name}", block))
     print(f"wrote the model-{name} section of {DOCS}")
