@@ -21,7 +21,7 @@ def _export(args: argparse.Namespace) -> int:
     opset = DEFAULT_OPSET if args.opset is None else args.opset
     tolerance = PARITY_TOLERANCE if args.tolerance is None else args.tolerance
     check_export_target(args.out, opset)  # before the (slow) checkpoint load
-    model, cfg, extra = load_model_from_checkpoint(args.checkpoint, use_ema=not args.raw)
+    model, cfg, extra = load_model_from_checkpoint(args.checkpoint, use_ema=not args.raw_weights)
     spec = InputSpec.from_model_config(cfg.model)
     metadata = {
         "paidvit_version": __version__,
@@ -70,5 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="largest allowed |onnxruntime - PyTorch| (default 1e-4)",
     )
-    parser.add_argument("--raw", action="store_true", help="raw weights instead of the EMA")
+    parser.add_argument(
+        "--raw-weights", action="store_true", help="use the raw weights instead of the EMA weights"
+    )
     parser.set_defaults(func=_export)

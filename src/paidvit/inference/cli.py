@@ -57,7 +57,7 @@ def _predict(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     device = resolve_device(args.device)
-    predictor = Predictor.from_checkpoint(args.checkpoint, device, use_ema=not args.raw)
+    predictor = Predictor.from_checkpoint(args.checkpoint, device, use_ema=not args.raw_weights)
     if args.mask_threshold is not None:
         predictor.mask_threshold = args.mask_threshold
     for image, stem in tqdm(
@@ -114,7 +114,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--device", default="auto", help="torch device (default: auto = cuda if present, else cpu)"
     )
-    parser.add_argument("--raw", action="store_true", help="raw weights instead of the EMA")
+    parser.add_argument(
+        "--raw-weights", action="store_true", help="use the raw weights instead of the EMA weights"
+    )
     parser.add_argument(
         "--mask-threshold",
         type=float,
