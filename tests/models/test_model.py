@@ -156,3 +156,19 @@ def test_contradictory_switches_name_the_key(overrides, key):
     cfg = tiny_config("configs/g3.yaml", *overrides)
     with pytest.raises(UserError, match=key.replace(".", r"\.")):
         build_model(cfg.model, NUM_ILLUM)
+
+
+def test_gradient_checkpointing_gives_the_same_gradients():
+    grads = []
+    for checkpointing in (False, True):
+        model, cfg = _tiny_model(
+            "configs/g2.yaml", f"model.backbone.grad_checkpointing={checkpointing}"
+        )
+        assert model.backbone.vit.grad_checkpointing is checkpointing
+        model.eval()  # no SPM: both runs see the same function
+        image = torch.randn(
+            2, 3, model.img_size, model.img_size, generator=torch.Generator().manual_seed(0)
+        )
+        model(image).pose.square().sum().backward()
+        grads.append(model.backbone.vit.blocks[0].attn.qkv.weight.grad)
+    torch.testing.assert_close(grads[0], grads[1])
