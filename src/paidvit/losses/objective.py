@@ -117,7 +117,7 @@ class PaidVitObjective:
                 raise ValueError("a batch with a rotated view needs theta_rad")
             theta = batch.theta_rad[:k]
             terms["se2"] = se2_loss(R_r, t_r, theta, R[:k], t[:k], *camera, self.cfg.kpt_beta)
-        total = sum(self.weights[name] * value for name, value in terms.items())
+        total = sum((self.weights[n] * v for n, v in terms.items()), out.pose.new_zeros(()))
         return LossOutput(total, {n: v.detach() for n, v in terms.items()}, out)
 
     def _plain_terms(
