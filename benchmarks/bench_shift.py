@@ -166,11 +166,13 @@ def write_docs(result: dict[str, Any], doc: Path = DOC) -> None:
 
 def _recipe(args: argparse.Namespace, device_type: str):
     from paidvit.demo.pipeline import smoke_recipe
-    from paidvit.demo.recipes import recipe_for
+    from paidvit.demo.recipes import RECIPES, recipe_for
 
     recipe = recipe_for("lab", device_type)
-    if args.poses is not None:
-        recipe = replace(recipe, dataset=replace(recipe.dataset, poses=args.poses))
+    if args.poses == "corridor":  # the CPU demo's approach corridor
+        demo = RECIPES["demo-cpu"].dataset
+        corridor = dict(poses="corridor", cone_deg=demo.cone_deg, roll_deg=demo.roll_deg)
+        recipe = replace(recipe, dataset=replace(recipe.dataset, **corridor))
     if args.train_images is not None:
         recipe = replace(recipe, dataset=replace(recipe.dataset, n_train=args.train_images))
     return smoke_recipe(recipe) if args.tiny else recipe
@@ -219,7 +221,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         result["pending"] = result["pending"][1:]
         (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
         if args.write_docs:
-            write_docs(result)
+            write_docs(result, Path(args.doc))
         logger.info("%s-seed%d done: %s", stage, seed, json.dumps(row["domains"]))
     return result
 
@@ -235,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         "--poses",
         choices=("uniform", "corridor"),
         default=None,
-        help="pose distribution (default: the lab's, full SO(3))",
+        help="pose distribution: the lab's full SO(3) (default) or the CPU demo's "
+        "approach corridor",
     )
     parser.add_argument(
         "--train-images",
@@ -250,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="update the section of docs/benchmarks.md after every run",
     )
+    parser.add_argument("--doc", default=str(DOC), help="the Markdown file --write-docs updates")
     parser.add_argument("--tiny", action="store_true", help="CI smoke setting (seconds)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")

@@ -87,3 +87,21 @@ def test_lab_trains_for_a_budget_then_reuses_the_finished_run(tmp_path):
     assert first.recipe.dataset.poses == "uniform"
     again = run_lab(_options(tmp_path, budget_s=99.0))  # a started run keeps its budget
     assert again.training == "reused" and again.cfg.train.max_steps == first.cfg.train.max_steps
+
+
+def test_cpu_threads_leave_a_core_per_loader_worker():
+    import os
+
+    import torch
+
+    from paidvit.config import load_config
+    from paidvit.demo.pipeline import set_cpu_threads
+
+    before = torch.get_num_threads()
+    try:
+        cores = len(os.sched_getaffinity(0))
+        for workers in (0, 1, cores + 3):
+            cfg = load_config(None, ["train.device=cpu", f"data.num_workers={workers}"])
+            assert set_cpu_threads(cfg) == max(1, cores - workers)
+    finally:
+        torch.set_num_threads(before)

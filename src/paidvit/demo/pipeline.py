@@ -28,7 +28,7 @@ from ..config import Config, load_config
 from ..errors import UserError
 from .budget import steps_for_budget
 from .dataset import ensure_dataset
-from .recipes import DatasetSpec, Recipe, recipe_for
+from .recipes import Recipe, recipe_for
 from .runs import read_metrics, run_state, train_or_resume
 from .summary import format_result, learning_curve
 
@@ -80,7 +80,6 @@ class RunResult:
     seconds: dict[str, float] = field(default_factory=dict)
 
 
-SMOKE_DATASET = DatasetSpec(n_train=16, n_val=4, n_lightbox=4, n_sunlamp=4, size=(320, 200))
 SMOKE_OVERRIDES: tuple[str, ...] = (
     "model.backbone.img_size=64",
     "model.pose_head.hidden_dim=32",
@@ -95,7 +94,9 @@ SMOKE_OVERRIDES: tuple[str, ...] = (
 
 def smoke_recipe(recipe: Recipe) -> Recipe:
     """``recipe`` at a seconds-long scale: tiny dataset and model, 2 steps, 2 s budget."""
-    dataset = replace(SMOKE_DATASET, poses=recipe.dataset.poses)
+    dataset = replace(
+        recipe.dataset, n_train=16, n_val=4, n_lightbox=4, n_sunlamp=4, size=(320, 200)
+    )
     return replace(
         recipe,
         name=f"{recipe.name}-smoke",
@@ -201,7 +202,24 @@ def _data(recipe: Recipe, options: RunOptions, seconds: dict[str, float]) -> Pat
     return root
 
 
+def set_cpu_threads(cfg: Config) -> int:
+    """On a CPU run, torch threads = available cores − loader workers (at least 1).
+
+    On 2 cores with one loader worker, 1 torch thread trained 15–20 % faster than 2
+    (docs/demo.md); on CUDA nothing changes. Returns torch's thread count.
+    """
+    import os
+
+    import torch
+
+    if _device_type(cfg.train.device) == "cpu":
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        torch.set_num_threads(max(1, (cores or 1) - cfg.data.num_workers))
+    return torch.get_num_threads()
+
+
 def _train(cfg: Config, options: RunOptions, seconds: dict[str, float]) -> str:
+    logger.info("torch threads: %d", set_cpu_threads(cfg))
     start = time.perf_counter()
     training = train_or_resume(cfg, options.out / "run")
     seconds["train"] = time.perf_counter() - start

@@ -109,8 +109,8 @@ class Recipe:
 DEMO_CPU = Recipe(
     name="demo-cpu",
     config="demo_cpu.yaml",
-    dataset=DatasetSpec(n_train=2000, n_val=200, n_lightbox=200, n_sunlamp=200),
-    steps=400,
+    dataset=DatasetSpec(n_train=3000, n_val=200, n_lightbox=200, n_sunlamp=200, roll_deg=45.0),
+    steps=800,
     claim=(
         "the full PAID-ViT objective (G3, every loss term on) learns attitude and position "
         "from pixels within minutes on a CPU, restricted to an approach corridor; it does not "

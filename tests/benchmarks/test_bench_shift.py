@@ -1,0 +1,40 @@
+"""benchmarks/bench_shift.py: stage switches, the docs section, the tiny setting end to end."""
+
+from __future__ import annotations
+
+import json
+
+from paidvit.config import load_config
+from paidvit.demo.recipes import CONFIG_DIR
+from paidvit.demo.runs import flat_config
+
+STAGE_KEYS = ("model.idtd", "model.paup", "model.nll", "model.mask_head", "loss.ppc", "loss.se2")
+
+
+def test_g0_switches_turn_the_lab_config_into_g0_and_keep_the_budget(bench):
+    shift = bench("bench_shift")
+    assert shift.stage_switches("g3") == ()
+    lab = CONFIG_DIR / "lab_cpu.yaml"
+    g0, g3 = load_config(lab, shift.stage_switches("g0")), load_config(lab)
+    reference = flat_config(load_config(CONFIG_DIR / "g0.yaml"))
+    flat0, flat3 = flat_config(g0), flat_config(g3)
+    assert all(flat0[k] == reference[k] for k in STAGE_KEYS)
+    assert any(flat3[k] != reference[k] for k in STAGE_KEYS)
+    assert g0.train == g3.train and g0.model.backbone == g3.model.backbone  # one budget
+
+
+def test_tiny_setting_end_to_end_writes_json_and_the_docs_section(bench, tmp_path):
+    shift = bench("bench_shift")
+    doc = tmp_path / "benchmarks.md"
+    doc.write_text("# Benchmarks\n\n## Other\n\ntext\n")
+    argv = ["--out", str(tmp_path / "out"), "--tiny", "--device", "cpu", "--workers", "1",
+            "--write-docs", "--doc", str(doc)]  # fmt: skip
+    assert shift.main(argv) == 0
+    result = json.loads((tmp_path / "out" / "shift.json").read_text())
+    assert [(r["stage"], r["seed"]) for r in result["rows"]] == [("G0", 0), ("G3", 0)]
+    assert result["pending"] == []
+    for row in result["rows"]:
+        assert set(row["domains"]) == set(shift.DOMAINS)
+    text = doc.read_text()
+    assert "<!-- bench:shift:start -->" in text and "## Other" in text
+    assert "| G3 | 0 |" in text and "2 optimizer steps × batch 4" in text
