@@ -29,7 +29,8 @@ def test_demo_writes_run_evaluation_report_and_summary(demo):
     out, result = demo
     assert (out / "data" / "demo_dataset.json").is_file()
     assert (out / "run" / "checkpoints" / "last.pt").is_file()
-    assert result.report == out / "eval" / "report" / "index.html" and result.report.is_file()
+    assert result.report == (out / "eval" / "report" / "index.html").resolve()
+    assert result.report.is_file()
     assert result.training == "trained" and result.cfg.train.max_steps == 2
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary["model"]) == list(EVAL_DOMAINS)

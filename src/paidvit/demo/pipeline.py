@@ -185,7 +185,7 @@ def _finish(
         evaluation.model,
         evaluation.baselines,
         read_metrics(options.out / "run"),
-        evaluation.report,
+        evaluation.report.resolve(),
         training,
         seconds,
     )
