@@ -8,7 +8,8 @@
 Both generate a synthetic SPEED+ set, train the full PAID-ViT (G3), evaluate it on
 validation, lightbox and sunlamp beside chance baselines, write the HTML report and
 print the table, the learning curve's start and end and the report's path. Re-running
-the same command continues where it stopped. On a CUDA device the GPU recipe runs (full
+the same command continues where it stopped (exit status 75 after a SIGTERM or SIGUSR1
+stopped it at a checkpoint, as ``paidvit train``). On a CUDA device the GPU recipe runs (full
 SO(3), bigger budget). See docs/demo.md for the recipes and the measurements behind them.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from ..config_cli import add_set_argument
@@ -60,12 +62,19 @@ def passive_openmp() -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Run the command; exit status 75 (as ``paidvit train``) when a signal stopped it."""
     passive_openmp()
+    from ..train.cli import EXIT_REQUEUE
     from .pipeline import run_demo, run_lab
+    from .runs import RunInterrupted
     from .summary import format_result
 
     options = _options(args)
-    result = (run_demo if args.command == "demo" else run_lab)(options)
+    try:
+        result = (run_demo if args.command == "demo" else run_lab)(options)
+    except RunInterrupted as stopped:
+        print(f"paidvit {args.command}: {stopped}", file=sys.stderr)
+        return EXIT_REQUEUE
     print(format_result(result))
     return 0
 

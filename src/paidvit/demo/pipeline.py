@@ -256,6 +256,7 @@ def lab_config(recipe: Recipe, options: RunOptions) -> Config:
     if options.steps is not None:
         return build_config(recipe, options, options.steps)
     probe = build_config(recipe, options, 1)
+    set_cpu_threads(probe)  # time the step as it will run
     per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
     budget = options.budget_s or recipe.budget_s or 3600.0
     steps = steps_for_budget(budget, per_step)

@@ -24,6 +24,10 @@ from ..errors import UserError
 logger = logging.getLogger(__name__)
 
 
+class RunInterrupted(Exception):
+    """Training stopped by a signal after writing its checkpoint; re-run to continue."""
+
+
 def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in tree.items():
@@ -67,8 +71,8 @@ def train_or_resume(cfg: Config, run_dir: str | Path) -> str:
     """Bring ``run_dir`` to the end of ``cfg``'s training; returns what it did.
 
     Returns ``"trained"``, ``"resumed"`` or ``"reused"``. Raises :class:`UserError`
-    when the folder holds a run of another config, or when training was stopped by a
-    signal (re-run the command to continue).
+    when the folder holds a run of another config, and :class:`RunInterrupted` when a
+    signal (SIGTERM, SIGUSR1) stopped training after its checkpoint.
     """
     from ..train import train
 
@@ -89,7 +93,8 @@ def train_or_resume(cfg: Config, run_dir: str | Path) -> str:
         shutil.rmtree(run_dir)
     result = train(cfg, run_dir, resume=state == "partial")
     if result.interrupted:
-        raise UserError(
-            f"training stopped by a signal; run the same command again to continue ({run_dir})"
+        raise RunInterrupted(
+            f"training stopped by a signal at step {result.progress.step} (checkpoint "
+            f"written); run the same command again to continue {run_dir}"
         )
     return "resumed" if state == "partial" else "trained"
