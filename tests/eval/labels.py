@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from paidvit.constants import SPEEDPLUS_CAMERA_MATRIX, SPEEDPLUS_DIST_COEFFS
 from paidvit.eval.predictions import DomainPredictions
+from tests.checkpoints import write_random_checkpoint as write_random_checkpoint_of
 from tests.models.synthetic import TINY_OVERRIDES as MODEL_TINY_OVERRIDES
 
 LABEL_COUNTS = {"lightbox": 5, "sunlamp": 4}
@@ -77,28 +78,6 @@ def write_random_checkpoint(path: Path, config: str, seed: int, with_ema: bool =
     With ``with_ema`` the EMA weights are a second, differently seeded model, so the
     two weight sets give different predictions.
     """
-    import torch
-
-    from paidvit.config import config_to_dict, load_config
-    from paidvit.data import ILLUM_TARGET_NAMES
-    from paidvit.models import build_model
-    from paidvit.train.checkpoint import TrainProgress, atomic_save, make_checkpoint
-
-    cfg = load_config(config, TINY_OVERRIDES)
-    torch.manual_seed(seed)
-    model = build_model(cfg.model, len(ILLUM_TARGET_NAMES))
-    ema = build_model(cfg.model, len(ILLUM_TARGET_NAMES)) if with_ema else None
-    ckpt = make_checkpoint(
-        cfg_dict=config_to_dict(cfg),
-        num_illum_targets=len(ILLUM_TARGET_NAMES),
-        model=model,
-        ema=ema,
-        optimizer=None,
-        scheduler=None,
-        scaler=None,
-        progress=TrainProgress(step=3),
-        rng=None,
+    return write_random_checkpoint_of(
+        path, config, TINY_OVERRIDES, seed=seed, with_ema=with_ema, step=3
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_save(ckpt, path)
-    return path
