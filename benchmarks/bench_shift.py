@@ -105,6 +105,64 @@ def run_one(recipe, out: Path, stage: str, seed: int, steps: int, device: str) -
     return _row(stage, seed, evaluation.table, seconds)
 
 
+def chance_row(out: Path, run_name: str, device: str) -> dict[str, Any]:
+    """The mean-target chance baseline per domain (``paidvit.demo.baselines``).
+
+    The training-mean pose-head output on the same test crops as the runs, through the
+    run ``run_name``'s recovery (its rotation target): what a model that learned nothing
+    from the pixels scores — the *predict-the-mean plateau*.
+    """
+    from paidvit.data import open_speedplus
+    from paidvit.demo.evaluate import domain_baselines
+    from paidvit.demo.pipeline import BASELINE_TRAIN_CROPS
+    from paidvit.train import load_model_from_checkpoint
+    from paidvit.train.runtime import resolve_device
+
+    checkpoint = out / "runs" / run_name / "checkpoints" / "last.pt"
+    model, cfg, _ = load_model_from_checkpoint(checkpoint, device=resolve_device(device))
+    root = open_speedplus(out / "data")
+    baselines = domain_baselines(model, cfg, root, DOMAINS, BASELINE_TRAIN_CROPS, cfg.train.seed)
+    rows = {}
+    for domain, named in baselines.items():
+        s = named["mean target"]
+        rows[domain] = {
+            "E_R_deg_mean": s["E_R_deg_mean"],
+            "E_R_deg_median": s["E_R_deg_median"],
+            "E_t_m_mean": s["E_t_m_mean"],
+            "E_t_m_median": s["E_t_m_median"],
+            "score": s["score_mean"],
+            "count": s["count"],
+        }
+    return rows
+
+
+def seed_statistics(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+    """Per stage and domain: mean and sample standard deviation over the seeds done.
+
+    ``{stage: {domain: {"seeds", "E_R_deg_median_mean", "E_R_deg_median_sd",
+    "E_t_m_mean_mean", "E_t_m_mean_sd", "score_mean", "score_sd"}}}``; the SD is 0 for
+    one seed.
+    """
+    import statistics
+
+    def mean_sd(values: list[float]) -> tuple[float, float]:
+        sd = statistics.stdev(values) if len(values) > 1 else 0.0
+        return statistics.fmean(values), sd
+
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for stage in dict.fromkeys(r["stage"] for r in rows):
+        done = [r for r in rows if r["stage"] == stage]
+        out[stage] = {}
+        for domain in DOMAINS:
+            stats: dict[str, float] = {"seeds": len(done)}
+            for key in ("E_R_deg_median", "E_t_m_mean", "score"):
+                stats[f"{key}_mean"], stats[f"{key}_sd"] = mean_sd(
+                    [r["domains"][domain][key] for r in done]
+                )
+            out[stage][domain] = stats
+    return out
+
+
 def budget_line(recipe, cfg, steps: int) -> str:
     """The identical budget of every run, in words."""
     bb, tc, spec = cfg.model.backbone, cfg.train, recipe.dataset
@@ -128,22 +186,56 @@ def markdown(result: dict[str, Any]) -> str:
         ),
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    for row in result["rows"]:
-        cells = [row["stage"], str(row["seed"])]
+
+    def cells(domains: dict[str, Any]) -> list[str]:
+        out = []
         for d in DOMAINS:
-            r = row["domains"][d]
-            cells += [
+            r = domains[d]
+            out += [
                 f"{r['E_R_deg_mean']:.1f} / {r['E_R_deg_median']:.1f}",
                 f"{r['E_t_m_mean']:.3f}",
                 f"{r['score']:.3f}",
             ]
-        lines.append("| " + " | ".join(cells) + " |")
+        return out
+
+    for row in result["rows"]:
+        lines.append(
+            "| " + " | ".join([row["stage"], str(row["seed"]), *cells(row["domains"])]) + " |"
+        )
+    if result.get("chance"):
+        lines.append("| chance: mean target | – | " + " | ".join(cells(result["chance"])) + " |")
+    stats = seed_statistics(result["rows"])
+    summary = []
+    if stats:
+        summary_head = [
+            "stage",
+            "seeds",
+            *(f"{d.split('/')[-1]} median E_R (°) / E_t mean (m) / score" for d in DOMAINS),
+        ]
+        summary = [
+            "Mean ± SD over the seeds done (per seed: the domain's median E_R, mean E_t, score):",
+            "",
+            "| " + " | ".join(summary_head) + " |",
+            "|" + " --- |" * len(summary_head),
+        ]
+        for stage, by_domain in stats.items():
+            row_cells = [stage, str(by_domain[DOMAINS[0]]["seeds"])]
+            for d in DOMAINS:
+                s = by_domain[d]
+                row_cells.append(
+                    f"{s['E_R_deg_median_mean']:.1f} ± {s['E_R_deg_median_sd']:.1f} / "
+                    f"{s['E_t_m_mean_mean']:.3f} ± {s['E_t_m_mean_sd']:.3f} / "
+                    f"{s['score_mean']:.3f} ± {s['score_sd']:.3f}"
+                )
+            summary.append("| " + " | ".join(row_cells) + " |")
+        summary.append("")
     m = result["machine"]
     text = [
         f"Budget of every run: {result['budget']}.",
         "",
         *lines,
         "",
+        *summary,
         f"Runs done: {len(result['rows'])} of {len(result['planned'])}"
         + (f"; pending: {', '.join(result['pending'])}" if result["pending"] else "")
         + ".",
@@ -219,6 +311,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             row["train_seconds"] = previous[(row["stage"], seed)]["train_seconds"]
         result["rows"].append(row)
         result["pending"] = result["pending"][1:]
+        if "chance" not in result and stage == "g3":  # G3's (the SPEC's) rotation target
+            result["chance"] = chance_row(out, f"{stage}-seed{seed}", args.device)
         (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
         if args.write_docs:
             write_docs(result, Path(args.doc))

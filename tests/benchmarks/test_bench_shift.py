@@ -38,3 +38,22 @@ def test_tiny_setting_end_to_end_writes_json_and_the_docs_section(bench, tmp_pat
     text = doc.read_text()
     assert "<!-- bench:shift:start -->" in text and "## Other" in text
     assert "| G3 | 0 |" in text and "2 optimizer steps × batch 4" in text
+    assert set(result["chance"]) == set(shift.DOMAINS)
+    assert "| chance: mean target | – |" in text and "| G0 | 1 |" in text  # seed summary
+
+
+def _row(stage, seed, e_r_median, score):
+    domain = {"E_R_deg_median": e_r_median, "E_t_m_mean": 0.5, "score": score}
+    return {"stage": stage, "seed": seed, "domains": dict.fromkeys(("synthetic/validation",
+            "lightbox", "sunlamp"), domain)}  # fmt: skip
+
+
+def test_seed_statistics_are_the_mean_and_sample_sd_per_stage(bench):
+    shift = bench("bench_shift")
+    rows = [_row("G0", 0, 20.0, 0.4), _row("G3", 0, 10.0, 0.2), _row("G0", 1, 30.0, 0.6)]
+    stats = shift.seed_statistics(rows)
+    g0, g3 = stats["G0"]["lightbox"], stats["G3"]["sunlamp"]
+    assert g0["seeds"] == 2 and g0["E_R_deg_median_mean"] == 25.0
+    assert abs(g0["E_R_deg_median_sd"] - 50**0.5) < 1e-12  # sample SD of (20, 30)
+    assert abs(g0["score_mean"] - 0.5) < 1e-12 and g0["E_t_m_mean_sd"] == 0.0
+    assert g3["seeds"] == 1 and g3["E_R_deg_median_sd"] == 0.0 and g3["score_mean"] == 0.2
