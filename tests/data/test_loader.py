@@ -65,6 +65,27 @@ def test_epochs_differ_and_a_resumed_epoch_repeats(mini) -> None:
         _assert_same(a, b)
 
 
+def test_starting_mid_epoch_gives_the_remaining_batches_without_loading_the_skipped(
+    mini, monkeypatch
+) -> None:
+    ds = make_dataset(mini, data=G3, img_size=32, seed=3)
+    loader = build_loader(ds, batch_size=2, shuffle=True, num_workers=0, seed=5)
+    loader.set_epoch(1)
+    full = list(loader)
+    loaded = []
+    original = type(ds).__getitem__
+    monkeypatch.setattr(type(ds), "__getitem__", lambda self, key: loaded.append(key[1])
+                        or original(self, key))  # fmt: skip
+    loader.set_epoch(1, start_batch=2)
+    rest = list(loader)
+    assert len(rest) == len(full) - 2 >= 1
+    for a, b in zip(full[2:], rest, strict=True):
+        _assert_same(a, b)
+    assert sorted(loaded) == sorted(i for b in full[2:] for i in b.index.tolist())
+    loader.set_epoch(2)  # the next epoch starts at its beginning again
+    assert len(list(loader)) == len(full)
+
+
 def test_distributed_shards_are_disjoint_and_cover_the_split(mini) -> None:
     ds = make_dataset(mini, img_size=32, data={"paired_views": False, "se2_view": False})
     seen = []

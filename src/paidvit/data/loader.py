@@ -11,6 +11,7 @@ samples to an equal length when the dataset does not divide by the world size.
 
 from __future__ import annotations
 
+import itertools
 import random
 from collections.abc import Iterator
 
@@ -45,28 +46,35 @@ def collate_pose_batch(samples: list[Sample]) -> PoseBatch:
 
 
 class EpochSampler(Sampler[tuple[int, int]]):
-    """Yields ``(epoch, index)`` for this rank's shard of an epoch."""
+    """Yields ``(epoch, index)`` for this rank's shard of an epoch, from position ``start``."""
 
     def __init__(self, inner: DistributedSampler) -> None:
         self.inner = inner
         self.epoch = 0
+        self.start = 0
 
-    def set_epoch(self, epoch: int) -> None:
-        self.epoch = epoch
+    def set_epoch(self, epoch: int, start: int = 0) -> None:
+        self.epoch, self.start = epoch, start
         self.inner.set_epoch(epoch)
 
     def __iter__(self) -> Iterator[tuple[int, int]]:
-        return ((self.epoch, i) for i in self.inner)
+        return ((self.epoch, i) for i in itertools.islice(self.inner, self.start, None))
 
     def __len__(self) -> int:
-        return len(self.inner)
+        return max(len(self.inner) - self.start, 0)
 
 
 class PoseLoader(DataLoader):
     """A DataLoader yielding :class:`PoseBatch`; call :meth:`set_epoch` before each epoch."""
 
-    def set_epoch(self, epoch: int) -> None:
-        self.sampler.set_epoch(epoch)
+    def set_epoch(self, epoch: int, start_batch: int = 0) -> None:
+        """Iterate ``epoch``'s batches from batch ``start_batch`` on (resuming mid-epoch).
+
+        The skipped batches are not loaded: the shard's order is the sampler's and every
+        sample depends only on ``(seed, epoch, index)``, so the batches from
+        ``start_batch`` on are exactly those of a full pass.
+        """
+        self.sampler.set_epoch(epoch, start_batch * (self.batch_size or 1))
 
 
 def _init_worker(worker_id: int) -> None:

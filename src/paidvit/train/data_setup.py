@@ -10,7 +10,6 @@ sunlamp when they are there).
 
 from __future__ import annotations
 
-import itertools
 import logging
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -62,12 +61,12 @@ class TrainData:
     def train_batches(self, epoch: int, start_batch: int = 0) -> Iterator[PoseBatch]:
         """The batches of ``epoch`` from batch ``start_batch`` on (exactly those of a full epoch).
 
-        The first ``start_batch`` batches are loaded and dropped: the order and every
-        sample depend only on ``(seed, epoch, index)``, so the rest is what an
-        uninterrupted run sees.
+        The first ``start_batch`` batches are skipped without being loaded
+        (:meth:`PoseLoader.set_epoch`): a resumed run starts at once with what an
+        uninterrupted run sees next.
         """
-        self.train.set_epoch(epoch)
-        return itertools.islice(iter(self.train), start_batch, None)
+        self.train.set_epoch(epoch, start_batch)
+        return iter(self.train)
 
 
 def batches_per_epoch(num_samples: int, world_size: int, batch_size: int) -> int:
