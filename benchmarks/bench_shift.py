@@ -7,9 +7,11 @@ domains of the synthetic lab.
     python benchmarks/bench_shift.py --out /tmp/shift [--seeds 0 1] [--steps N]
         [--poses uniform|corridor] [--device auto] [--write-docs] [--tiny]
 
-Both stages share everything but the stage switches: the lab recipe's backbone, input
-size, batch, schedule, dataset (one generated set), number of optimizer steps (so the
-same images and epochs) and seeds; G0 is the lab config with the keys on which
+Both stages share everything but the stage switches: the recipe's backbone, input size,
+batch, schedule, EMA, dataset (one generated set), number of optimizer steps (so the same
+images and epochs) and seeds. The recipe is the lab's (full SO(3)); with
+``--poses corridor`` it is the demo's config on the demo's approach corridor, with the
+lab's larger evaluation splits. G0 is the recipe's config with the keys on which
 ``configs/g0.yaml`` and ``configs/g3.yaml`` differ set to G0's values. Each run is a
 resumable run folder (``OUT/runs/<stage>-seed<s>``): re-running the command continues
 the unfinished runs and only re-reads the finished ones. After every run the results so
@@ -258,13 +260,15 @@ def write_docs(result: dict[str, Any], doc: Path = DOC) -> None:
 
 def _recipe(args: argparse.Namespace, device_type: str):
     from paidvit.demo.pipeline import smoke_recipe
-    from paidvit.demo.recipes import RECIPES, recipe_for
+    from paidvit.demo.recipes import recipe_for
 
     recipe = recipe_for("lab", device_type)
-    if args.poses == "corridor":  # the CPU demo's approach corridor
-        demo = RECIPES["demo-cpu"].dataset
-        corridor = dict(poses="corridor", cone_deg=demo.cone_deg, roll_deg=demo.roll_deg)
-        recipe = replace(recipe, dataset=replace(recipe.dataset, **corridor))
+    if args.poses == "corridor":  # the demo's approach corridor, model and objective
+        demo = recipe_for("demo", device_type)
+        corridor = dict(
+            poses="corridor", cone_deg=demo.dataset.cone_deg, roll_deg=demo.dataset.roll_deg
+        )
+        recipe = replace(recipe, config=demo.config, dataset=replace(recipe.dataset, **corridor))
     if args.train_images is not None:
         recipe = replace(recipe, dataset=replace(recipe.dataset, n_train=args.train_images))
     return smoke_recipe(recipe) if args.tiny else recipe

@@ -50,3 +50,14 @@ def test_steps_fill_the_budget():
     assert steps_for_budget(3600, 0.1, max_steps=1000) == 1000
     with pytest.raises(ValueError):
         steps_for_budget(10, 0.0)
+
+
+def test_a_short_run_caps_the_ema_decay_so_the_random_init_is_forgotten(tmp_path):
+    from paidvit.demo.pipeline import RunOptions, build_config, ema_decay_cap
+    from paidvit.demo.recipes import RECIPES
+
+    assert ema_decay_cap(800) == pytest.approx(0.99) and ema_decay_cap(1) == 0.0
+    lab = RECIPES["lab-cpu"]  # its configured decay, 0.998, is meant for hours
+    short = build_config(lab, RunOptions(out=tmp_path), 800).train.ema_decay
+    long = build_config(lab, RunOptions(out=tmp_path), 20000).train.ema_decay
+    assert short == pytest.approx(0.99) and short**800 < 1e-3 and long == 0.998

@@ -130,7 +130,26 @@ def build_config(recipe: Recipe, options: RunOptions, steps: int) -> Config:
         raise UserError(f"{recipe.name}: fewer training images than train.batch_size")
     cfg.train.max_steps = steps
     cfg.train.epochs = math.ceil(steps / per_epoch)
+    cap = ema_decay_cap(steps)
+    if cfg.train.ema and cfg.train.ema_decay > cap:
+        logger.info("train.ema_decay %g → %.6g: the EMA of a %d-step run must forget its "
+                    "random init", cfg.train.ema_decay, cap, steps)  # fmt: skip
+        cfg.train.ema_decay = cap
     return cfg
+
+
+EMA_HORIZON = 8.0
+"""A run's EMA time constant is at most ``steps / EMA_HORIZON`` (:func:`ema_decay_cap`)."""
+
+
+def ema_decay_cap(steps: int) -> float:
+    """The largest EMA decay for a run of ``steps`` steps: ``1 − EMA_HORIZON / steps``.
+
+    The random initialisation keeps a weight of ``decay**steps ≈ exp(−EMA_HORIZON)``
+    (3e-4) in the final EMA weights; a lab decay meant for hours (0.998) would otherwise
+    leave 20 % of the random init in an 800-step run's evaluated weights.
+    """
+    return max(0.0, 1.0 - EMA_HORIZON / max(steps, 1))
 
 
 def _notes(recipe: Recipe, cfg: Config) -> dict[str, str]:
