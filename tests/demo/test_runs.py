@@ -44,3 +44,17 @@ def test_a_finished_run_of_another_config_is_refused(tmp_path):
         train_or_resume(cfg, run)
     (run / "config.yaml").write_text("train: {max_steps: 10}\n")
     assert train_or_resume(cfg, run) == "reused"
+
+
+def test_a_signal_stopped_demo_exits_75_with_one_line(tmp_path, monkeypatch, capsys):
+    from types import SimpleNamespace
+
+    import paidvit.train
+    from paidvit.cli import main
+
+    stopped = SimpleNamespace(interrupted=True, progress=SimpleNamespace(step=1))
+    monkeypatch.setattr(paidvit.train, "train", lambda cfg, run_dir, resume: stopped)
+    argv = ["demo", "--smoke", "--out", str(tmp_path), "--workers", "1", "--no-progress"]
+    assert main(argv) == 75
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at step 1" in err[0] and "run the same command again" in err[0]
