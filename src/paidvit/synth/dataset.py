@@ -26,6 +26,7 @@ import multiprocessing as mp
 import os
 import shutil
 import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,9 @@ class _Task:
     split: str
     index: int
     filename: str
+
+    def __str__(self) -> str:
+        return f"{self.split} image {self.filename}"
 
 
 @dataclass(frozen=True)
@@ -246,8 +250,55 @@ def _worker_task(task: _Task) -> _Result:
     return _render_task(_WORKER["job"], _WORKER["renderers"], task)
 
 
+MAX_POOL_RESTARTS = 3
+"""Renderer processes that may die (a crash in the GL driver) before generation gives up."""
+
+
+def pool_results(
+    work: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    workers: int,
+    initializer: Callable[..., None] | None = None,
+    initargs: tuple = (),
+) -> Iterator[Any]:
+    """Yield ``work(task)`` for each task, in task order, from ``workers`` spawned processes.
+
+    A process that dies (e.g. a crash inside the GL driver, which a
+    ``multiprocessing.Pool`` would wait on forever) breaks the pool; a fresh pool then
+    runs the tasks not yet yielded (an image depends only on its task, so the output is
+    the same bytes). After :data:`MAX_POOL_RESTARTS` deaths: :class:`UserError`.
+    ``initializer(*initargs)`` runs once in each process.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    done, restarts = 0, 0
+    while done < len(tasks):
+        rest = tasks[done:]
+        chunk = max(1, min(8, len(rest) // (8 * workers)))
+        executor = ProcessPoolExecutor(
+            workers, mp_context=mp.get_context("spawn"), initializer=initializer,
+            initargs=initargs,
+        )  # fmt: skip
+        try:
+            for result in executor.map(work, rest, chunksize=chunk):
+                yield result
+                done += 1
+        except BrokenProcessPool as exc:
+            restarts += 1
+            if restarts > MAX_POOL_RESTARTS:
+                raise UserError(
+                    f"synth: renderer processes died {restarts} times (last near {tasks[done]}); "
+                    "run with --workers 1 to see the error in this process"
+                ) from exc
+            log.warning("a renderer process died near %s; restarting the pool for the %d "
+                        "images left (same output)", tasks[done], len(tasks) - done)  # fmt: skip
+        finally:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+
 def _run(job: _Job, tasks: list[_Task], workers: int, progress: bool):
-    """Yield ``(task, result)`` in task order, in-process or from a spawn pool."""
+    """Yield ``(task, result)`` in task order, in-process or from spawned processes."""
     from tqdm import tqdm
 
     bar = tqdm(total=len(tasks), unit="img", desc="synth", disable=not progress)
@@ -259,11 +310,10 @@ def _run(job: _Job, tasks: list[_Task], workers: int, progress: bool):
                     yield task, _render_task(job, renderers, task)
                     bar.update()
             return
-        chunk = max(1, min(8, len(tasks) // (8 * workers)))
-        with mp.get_context("spawn").Pool(workers, _init_worker, (job,)) as pool:
-            for task, result in zip(tasks, pool.imap(_worker_task, tasks, chunk), strict=True):
-                yield task, result
-                bar.update()
+        results = pool_results(_worker_task, tasks, workers, _init_worker, (job,))
+        for task, result in zip(tasks, results, strict=True):
+            yield task, result
+            bar.update()
     finally:
         bar.close()
 
