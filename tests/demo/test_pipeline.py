@@ -106,3 +106,12 @@ def test_cpu_threads_leave_a_core_per_loader_worker():
             assert set_cpu_threads(cfg) == max(1, cores - workers)
     finally:
         torch.set_num_threads(before)
+
+
+def test_no_progress_silences_every_bar_training_included(tmp_path, capsys):
+    argv = ["demo", "--smoke", "--out", str(tmp_path), "--workers", "1", "--no-progress",
+            "--no-gradcam"]  # fmt: skip
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "batch/s" not in captured.err and "it/s" not in captured.err
+    assert "learning curve" in captured.out

@@ -53,7 +53,7 @@ def test_a_signal_stopped_demo_exits_75_with_one_line(tmp_path, monkeypatch, cap
     from paidvit.cli import main
 
     stopped = SimpleNamespace(interrupted=True, progress=SimpleNamespace(step=1))
-    monkeypatch.setattr(paidvit.train, "train", lambda cfg, run_dir, resume: stopped)
+    monkeypatch.setattr(paidvit.train, "train", lambda cfg, run_dir, **kw: stopped)
     argv = ["demo", "--smoke", "--out", str(tmp_path), "--workers", "1", "--no-progress"]
     assert main(argv) == 75
     err = capsys.readouterr().err.strip().splitlines()

@@ -240,7 +240,7 @@ def set_cpu_threads(cfg: Config) -> int:
 def _train(cfg: Config, options: RunOptions, seconds: dict[str, float]) -> str:
     logger.info("torch threads: %d", set_cpu_threads(cfg))
     start = time.perf_counter()
-    training = train_or_resume(cfg, options.out / "run")
+    training = train_or_resume(cfg, options.out / "run", progress=options.progress)
     seconds["train"] = time.perf_counter() - start
     return training
 

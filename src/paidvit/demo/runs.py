@@ -67,8 +67,9 @@ def run_state(run_dir: str | Path) -> str:
     return "finished" if ends and not ends[-1].get("interrupted", False) else "partial"
 
 
-def train_or_resume(cfg: Config, run_dir: str | Path) -> str:
-    """Bring ``run_dir`` to the end of ``cfg``'s training; returns what it did.
+def train_or_resume(cfg: Config, run_dir: str | Path, progress: bool = True) -> str:
+    """Bring ``run_dir`` to the end of ``cfg``'s training (progress bar with ``progress``);
+    returns what it did.
 
     Returns ``"trained"``, ``"resumed"`` or ``"reused"``. Raises :class:`UserError`
     when the folder holds a run of another config, and :class:`RunInterrupted` when a
@@ -91,7 +92,7 @@ def train_or_resume(cfg: Config, run_dir: str | Path) -> str:
         return "reused"
     if state == "new" and run_dir.exists():
         shutil.rmtree(run_dir)
-    result = train(cfg, run_dir, resume=state == "partial")
+    result = train(cfg, run_dir, resume=state == "partial", progress=progress)
     if result.interrupted:
         raise RunInterrupted(
             f"training stopped by a signal at step {result.progress.step} (checkpoint "

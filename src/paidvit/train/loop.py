@@ -53,7 +53,9 @@ def _restore_rng(env: DistEnv, ckpt: dict[str, Any], seed: int) -> None:
     seed_everything(seed + 1000 * env.rank + ckpt["progress"]["step"])
 
 
-def _build_trainer(cfg: Config, env: DistEnv, run: RunDir, sha: str | None) -> Trainer:
+def _build_trainer(
+    cfg: Config, env: DistEnv, run: RunDir, sha: str | None, progress: bool
+) -> Trainer:
     seed_everything(cfg.train.seed)  # identical initial weights on every rank
     model = build_model(cfg.model, len(ILLUM_TARGET_NAMES)).to(env.device)
     if env.is_main:
@@ -62,11 +64,15 @@ def _build_trainer(cfg: Config, env: DistEnv, run: RunDir, sha: str | None) -> T
             cfg.model.backbone.name, count_parameters(model) / 1e6, env.device, env.world_size,
         )  # fmt: skip
     data = build_train_data(cfg, env, run.root, model.patch_size, cfg.data.skip_bad)
-    return Trainer(cfg, env, run, model, data, len(ILLUM_TARGET_NAMES), sha)
+    return Trainer(cfg, env, run, model, data, len(ILLUM_TARGET_NAMES), sha, progress)
 
 
-def train(cfg: Config, out_dir: str | Path, *, resume: bool = False) -> TrainResult:
+def train(
+    cfg: Config, out_dir: str | Path, *, resume: bool = False, progress: bool = True
+) -> TrainResult:
     """Train ``cfg`` on ``cfg.data.root`` into ``out_dir``; continue it when ``resume``.
+
+    ``progress``: rank 0's progress bar (off: only the log lines and metrics.jsonl).
 
     A broken dataset is refused unless ``cfg.data.skip_bad``, which leaves the bad
     entries out and lists them in the run folder.
@@ -81,7 +87,7 @@ def train(cfg: Config, out_dir: str | Path, *, resume: bool = False) -> TrainRes
     env = init_distributed(cfg.train.device)
     clean = False
     try:
-        result = _train(cfg, env, run, resume)
+        result = _train(cfg, env, run, resume, progress)
         clean = True
         return result
     except UserError:
@@ -104,12 +110,12 @@ def _prepare_run_dir(env: DistEnv, run: RunDir, resume: bool) -> None:
         raise UserError(problem)
 
 
-def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool) -> TrainResult:
+def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool, progress: bool) -> TrainResult:
     _prepare_run_dir(env, run, resume)
     set_deterministic(cfg.train.deterministic)
     ckpt = load_checkpoint(run.last) if resume else None
     sha = git_sha() if env.is_main else None
-    trainer = _build_trainer(cfg, env, run, sha)
+    trainer = _build_trainer(cfg, env, run, sha, progress)
     resumed_at = None if ckpt is None else ckpt["progress"]["step"]
     if env.is_main:
         write_run_info(run, config_to_yaml(cfg), env.world_size, sha, resumed_at)

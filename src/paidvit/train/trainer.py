@@ -61,7 +61,7 @@ class Trainer:
         cfg: the resolved config. env: this process in the job. run: the run folder.
         model: the (unwrapped) PAID-ViT on ``env.device``. data: the loaders.
         num_illum_targets: stored in checkpoints to rebuild the model.
-        sha: the git commit stored in checkpoints.
+        sha: the git commit stored in checkpoints. show_progress: rank 0's progress bar.
     """
 
     def __init__(
@@ -73,9 +73,11 @@ class Trainer:
         data: TrainData,
         num_illum_targets: int,
         sha: str | None,
+        show_progress: bool = True,
     ) -> None:
         tc = cfg.train
         self.cfg, self.env, self.run, self.data, self.sha = cfg, env, run, data, sha
+        self.show_progress = show_progress
         self.cfg_dict = config_to_dict(cfg)
         self.model, self.num_illum_targets = model, num_illum_targets
         self.ema = build_ema(model, tc)
@@ -295,7 +297,7 @@ class Trainer:
         bar = ProgressBar(
             total=self.total_steps,
             initial=p.epoch * self.data.steps_per_epoch + p.batch_in_epoch,
-            enabled=self.env.is_main,
+            enabled=self.env.is_main and self.show_progress,
         )
         self.model.train()
         try:
