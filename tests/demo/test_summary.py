@@ -68,3 +68,5 @@ def test_verdict_needs_both_errors_below_every_baseline():
     assert not verdict(_summary(20.0, 0.08), baselines)[0]  # e_t worse than baseline a
     assert not verdict(_summary(91.0, 0.03), baselines)[0]  # E_R worse than baseline b
     assert "NOT better than chance" in verdict(_summary(91.0, 0.03), baselines)[1]
+    assert not verdict(_summary(85.0, 0.03), baselines)[0]  # below b by less than 10 %
+    assert verdict(_summary(80.0, 0.06), baselines)[0]  # more than 10 % below both

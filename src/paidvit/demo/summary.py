@@ -113,17 +113,24 @@ def results_markdown(
     return markdown_table(*results_rows(model, baselines))
 
 
+CHANCE_MARGIN = 0.10
+""""Better than chance" needs both medians this fraction below every baseline's."""
+
+
 def verdict(model: Summary, baselines: Mapping[str, Summary]) -> tuple[bool, str]:
-    """Whether the model beats every chance baseline on median E_R and median e_t, and a line."""
+    """Whether the model's median E_R and median e_t are both at least
+    :data:`CHANCE_MARGIN` below every chance baseline's, and a line saying so."""
     best_R = min(s["E_R_deg_median"] for s in baselines.values())
     best_t = min(s["e_t_median"] for s in baselines.values())
-    ok = model["E_R_deg_median"] < best_R and model["e_t_median"] < best_t
+    keep = 1.0 - CHANCE_MARGIN
+    ok = model["E_R_deg_median"] <= keep * best_R and model["e_t_median"] <= keep * best_t
     line = (
         f"median E_R {model['E_R_deg_median']:.1f}° vs best chance {best_R:.1f}° "
         f"(×{best_R / max(model['E_R_deg_median'], 1e-9):.1f}); median e_t "
         f"{model['e_t_median']:.4f} vs best chance {best_t:.4f} "
         f"(×{best_t / max(model['e_t_median'], 1e-12):.1f}) — "
         + ("better than chance" if ok else "NOT better than chance")
+        + f" (both ≥ {CHANCE_MARGIN:.0%} below every baseline)"
     )
     return ok, line
 
