@@ -119,8 +119,12 @@ def select_recipe(kind: Literal["demo", "lab"], options: RunOptions) -> Recipe:
     return smoke_recipe(recipe) if options.smoke else recipe
 
 
-def build_config(recipe: Recipe, options: RunOptions, steps: int) -> Config:
-    """The recipe's config with the options applied, training exactly ``steps`` steps."""
+def build_config(recipe: Recipe, options: RunOptions, steps: int, *, probe: bool = False) -> Config:
+    """The recipe's config with the options applied, training exactly ``steps`` steps.
+
+    The EMA decay is capped for the run's length (:func:`ema_decay_cap`), except in a
+    ``probe`` config, which only times a few steps.
+    """
     path = options.config or recipe.config_path()
     cfg = load_config(path, [*recipe.overrides, *options.overrides])
     cfg.data.root = str((options.out / "data").resolve())
@@ -131,7 +135,7 @@ def build_config(recipe: Recipe, options: RunOptions, steps: int) -> Config:
     cfg.train.max_steps = steps
     cfg.train.epochs = math.ceil(steps / per_epoch)
     cap = ema_decay_cap(steps)
-    if cfg.train.ema and cfg.train.ema_decay > cap:
+    if cfg.train.ema and cfg.train.ema_decay > cap and not probe:
         logger.info("train.ema_decay %g → %.6g: the EMA of a %d-step run must forget its "
                     "random init", cfg.train.ema_decay, cap, steps)  # fmt: skip
         cfg.train.ema_decay = cap
@@ -274,7 +278,7 @@ def lab_config(recipe: Recipe, options: RunOptions) -> Config:
         return cfg
     if options.steps is not None:
         return build_config(recipe, options, options.steps)
-    probe = build_config(recipe, options, 1)
+    probe = build_config(recipe, options, 1, probe=True)
     set_cpu_threads(probe)  # time the step as it will run
     per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
     budget = options.budget_s or recipe.budget_s or 3600.0
