@@ -129,8 +129,8 @@ def verdict(model: Summary, baselines: Mapping[str, Summary]) -> tuple[bool, str
         f"(×{best_R / max(model['E_R_deg_median'], 1e-9):.1f}); median e_t "
         f"{model['e_t_median']:.4f} vs best chance {best_t:.4f} "
         f"(×{best_t / max(model['e_t_median'], 1e-12):.1f}) — "
-        + ("better than chance" if ok else "NOT better than chance")
-        + f" (both ≥ {CHANCE_MARGIN:.0%} below every baseline)"
+        + ("better than chance (both" if ok else "NOT better than chance (needs both")
+        + f" ≥ {CHANCE_MARGIN:.0%} below every baseline)"
     )
     return ok, line
 
