@@ -99,7 +99,7 @@ def test_failed_checkpoint_writes_keep_the_previous_file_and_training_goes_on(
 
 
 def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(
-    monkeypatch, caplog, tmp_path, speedplus_mini
+    monkeypatch, caplog, capsys, tmp_path, speedplus_mini
 ):
     original = PaidVitObjective.__call__
     calls = {"n": 0}
@@ -114,6 +114,7 @@ def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(
     run = tmp_path / "run"
     assert main(train_args(speedplus_mini, run, "--set", "train.epochs=1")) == EXIT_REQUEUE
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, "handler restored"
+    assert f"continue with: paidvit train --resume {run}" in capsys.readouterr().err
     progress = load_checkpoint(run)["progress"]
     assert (progress["step"], progress["batch_in_epoch"]) == (3, 3)
     assert _events(run, "end")[0]["interrupted"] is True

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import sys
 from pathlib import Path
 
 from ..config_cli import add_set_argument
@@ -64,7 +65,12 @@ def _train(args: argparse.Namespace) -> int:
         logging.getLogger().setLevel(logging.WARNING)  # rank 0 speaks for the job
     cfg, run_dir = _config(args)
     result = train(cfg, run_dir, resume=args.resume is not None)
-    return EXIT_REQUEUE if result.interrupted else 0
+    if not result.interrupted:
+        return 0
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"paidvit train: stopped by a signal at step {result.progress.step}; continue "
+              f"with: paidvit train --resume {run_dir}", file=sys.stderr)  # fmt: skip
+    return EXIT_REQUEUE
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

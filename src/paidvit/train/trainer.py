@@ -317,7 +317,8 @@ class Trainer:
     def _finish(self, interrupted: bool) -> TrainProgress:
         p = self.progress
         if interrupted:
-            logger.warning("stop requested: checkpoint at step %d, resume with --resume", p.step)
+            logger.warning("stop requested: checkpoint at step %d in %s (it resumes from there)",
+                           p.step, self.run.root)  # fmt: skip
             self.save()
         elif self.metrics.get("step") != p.step:
             self._validate_and_save()
