@@ -14,7 +14,7 @@ images and epochs) and seeds. The recipe is the lab's (full SO(3)); with
 lab's larger evaluation splits. G0 is the recipe's config with the keys on which
 ``configs/g0.yaml`` and ``configs/g3.yaml`` differ set to G0's values. Each run is a
 resumable run folder (``OUT/runs/<stage>-seed<s>``): re-running the command continues
-the unfinished runs and only re-reads the finished ones. After every run the results so
+the unfinished runs and re-evaluates the finished ones. After every run the results so
 far go to ``OUT/shift.json`` and, with ``--write-docs``, to the "Accuracy under
 illumination shift" section of ``docs/benchmarks.md`` (pending runs listed as such).
 
@@ -124,18 +124,12 @@ def chance_row(out: Path, run_name: str, device: str) -> dict[str, Any]:
     model, cfg, _ = load_model_from_checkpoint(checkpoint, device=resolve_device(device))
     root = open_speedplus(out / "data")
     baselines = domain_baselines(model, cfg, root, DOMAINS, BASELINE_TRAIN_CROPS, cfg.train.seed)
-    rows = {}
-    for domain, named in baselines.items():
-        s = named["mean target"]
-        rows[domain] = {
-            "E_R_deg_mean": s["E_R_deg_mean"],
-            "E_R_deg_median": s["E_R_deg_median"],
-            "E_t_m_mean": s["E_t_m_mean"],
-            "E_t_m_median": s["E_t_m_median"],
-            "score": s["score_mean"],
-            "count": s["count"],
-        }
-    return rows
+    keys = ("E_R_deg_mean", "E_R_deg_median", "E_t_m_mean", "E_t_m_median", "count")
+    return {
+        domain: {**{k: named["mean target"][k] for k in keys},
+                 "score": named["mean target"]["score_mean"]}
+        for domain, named in baselines.items()
+    }  # fmt: skip
 
 
 def seed_statistics(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:

@@ -119,23 +119,26 @@ def select_recipe(kind: Literal["demo", "lab"], options: RunOptions) -> Recipe:
     return smoke_recipe(recipe) if options.smoke else recipe
 
 
-def build_config(recipe: Recipe, options: RunOptions, steps: int, *, probe: bool = False) -> Config:
-    """The recipe's config with the options applied, training exactly ``steps`` steps.
-
-    The EMA decay is capped for the run's length (:func:`ema_decay_cap`), except in a
-    ``probe`` config, which only times a few steps.
-    """
+def recipe_config(recipe: Recipe, options: RunOptions) -> Config:
+    """The recipe's config with the options applied, on ``OUT/data`` (no run length yet)."""
     path = options.config or recipe.config_path()
     cfg = load_config(path, [*recipe.overrides, *options.overrides])
     cfg.data.root = str((options.out / "data").resolve())
     cfg.train.device = options.device
+    return cfg
+
+
+def build_config(recipe: Recipe, options: RunOptions, steps: int) -> Config:
+    """:func:`recipe_config` training exactly ``steps`` steps, its EMA decay capped for
+    that length (:func:`ema_decay_cap`)."""
+    cfg = recipe_config(recipe, options)
     per_epoch = recipe.dataset.n_train // cfg.train.batch_size
     if per_epoch < 1:
         raise UserError(f"{recipe.name}: fewer training images than train.batch_size")
     cfg.train.max_steps = steps
     cfg.train.epochs = math.ceil(steps / per_epoch)
     cap = ema_decay_cap(steps)
-    if cfg.train.ema and cfg.train.ema_decay > cap and not probe:
+    if cfg.train.ema and cfg.train.ema_decay > cap:
         logger.info("train.ema_decay %g → %.6g: the EMA of a %d-step run must forget its "
                     "random init", cfg.train.ema_decay, cap, steps)  # fmt: skip
         cfg.train.ema_decay = cap
@@ -278,8 +281,8 @@ def lab_config(recipe: Recipe, options: RunOptions) -> Config:
         return cfg
     if options.steps is not None:
         return build_config(recipe, options, options.steps)
-    probe = build_config(recipe, options, 1, probe=True)
-    set_cpu_threads(probe)  # time the step as it will run
+    probe = recipe_config(recipe, options)  # times a few steps of the run's config
+    set_cpu_threads(probe)  # as the run will
     per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
     budget = options.budget_s or recipe.budget_s or 3600.0
     steps = steps_for_budget(budget, per_step)

@@ -61,13 +61,14 @@ def _config(args: argparse.Namespace):
 def _train(args: argparse.Namespace) -> int:
     from .loop import train
 
-    if int(os.environ.get("RANK", "0")) != 0:
-        logging.getLogger().setLevel(logging.WARNING)  # rank 0 speaks for the job
+    is_main = int(os.environ.get("RANK", "0")) == 0  # rank 0 speaks for the job
+    if not is_main:
+        logging.getLogger().setLevel(logging.WARNING)
     cfg, run_dir = _config(args)
     result = train(cfg, run_dir, resume=args.resume is not None)
     if not result.interrupted:
         return 0
-    if int(os.environ.get("RANK", "0")) == 0:
+    if is_main:
         print(f"paidvit train: stopped by a signal at step {result.progress.step}; continue "
               f"with: paidvit train --resume {run_dir}", file=sys.stderr)  # fmt: skip
     return EXIT_REQUEUE
