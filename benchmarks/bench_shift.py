@@ -309,7 +309,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             row["train_seconds"] = previous[(row["stage"], seed)]["train_seconds"]
         result["rows"].append(row)
         result["pending"] = result["pending"][1:]
-        if "chance" not in result and stage == "g3":  # G3's (the SPEC's) rotation target
+        if "chance" not in result and stage == "g3":  # G3's (the default) rotation target
             result["chance"] = chance_row(out, f"{stage}-seed{seed}", args.device)
         (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
         if args.write_docs:

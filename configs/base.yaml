@@ -1,4 +1,4 @@
-# The paper's protocol, shared by every variant (SPEC §8). The stages g0..g3 are short
+# The paper's protocol, shared by every variant (docs/conventions.md §8). The stages g0..g3 are short
 # diffs on this file; values not named here are the schema defaults in paidvit/config.py.
 model:
   backbone:

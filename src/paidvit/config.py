@@ -71,9 +71,9 @@ class ModelConfig:
     """Channels of the mask head's first conv block (the second has half)."""
     illum_head: bool = True
     rotation_target: str = "apparent"
-    """``apparent`` (allocentric, SPEC §5) or ``camera`` (egocentric)."""
+    """``apparent`` (allocentric, docs/conventions.md §5) or ``camera`` (egocentric)."""
     depth_ref_m: float = 1.0
-    """D_ref of the crop-scaled depth reference Z_ref = f̄·D_ref/s (SPEC §5)."""
+    """D_ref of the crop-scaled depth reference Z_ref = f̄·D_ref/s (docs/conventions.md §5)."""
 
 
 # --- data and augmentation ----------------------------------------------------------
@@ -155,7 +155,7 @@ class DataConfig:
 
 @dataclass
 class LossConfig:
-    """Weights of the terms of L (SPEC §7); a weight of 0 turns a term off."""
+    """Weights of the terms of L (docs/conventions.md §7); a weight of 0 turns a term off."""
 
     rot: float = 1.0
     trans: float = 1.0

@@ -1,11 +1,12 @@
 """Constants of SPEED+ and of the official score, defined once for the whole package.
 
-Values marked *fact* come from the SPEED+ dataset and its official tools (SPEC §3, §9).
+Values marked *fact* come from the SPEED+ dataset and its official tools (docs/conventions.md
+§3, §9).
 """
 
 from __future__ import annotations
 
-# --- Tango keypoints (fact): body frame, metres, SPEC §3 -------------------------------
+# --- Tango keypoints (fact): body frame, metres, docs/conventions.md §3 ---------------
 TANGO_KEYPOINTS_M: tuple[tuple[float, float, float], ...] = (
     (-0.37, -0.385, 0.3215),
     (-0.37, 0.385, 0.3215),
@@ -37,7 +38,7 @@ TANGO_WIREFRAME_EDGES: tuple[tuple[int, int], ...] = (
     (3, 7),
 )
 
-# --- SPEED+ camera (fact), SPEC §3 ------------------------------------------------------
+# --- SPEED+ camera (fact), docs/conventions.md §3 -------------------------------------
 SPEEDPLUS_IMAGE_SIZE: tuple[int, int] = (1920, 1200)  # (Nu, Nv) = (width, height), pixels
 SPEEDPLUS_CAMERA_MATRIX: tuple[tuple[float, float, float], ...] = (
     (2988.5795163815555, 0.0, 960.0),
@@ -55,7 +56,7 @@ SPEEDPLUS_DIST_COEFFS: tuple[float, ...] = (
 SPEEDPLUS_PIXEL_PITCH_M: float = 5.86e-6
 SPEEDPLUS_FOCAL_LENGTH_M: tuple[float, float] = (0.017513075965995915, 0.017511673079277208)
 
-# --- Official SPEED+ score thresholds (fact), SPEC §9 -----------------------------------
+# --- Official SPEED+ score thresholds (fact), docs/conventions.md §9 ------------------
 TRANSLATION_ERROR_THRESHOLD: float = 2.173e-3
 """Relative translation errors below this are set to 0 (lightbox, sunlamp)."""
 ROTATION_ERROR_THRESHOLD_DEG: float = 0.169

@@ -1,4 +1,4 @@
-"""The official SPEED+ score and physical pose errors (SPEC §9).
+"""The official SPEED+ score and physical pose errors (docs/conventions.md §9).
 
 One pure function per metric, numpy float64, batched over a leading image axis.
 Quaternions are scalar-first wxyz; the sign is free. Per image:
@@ -92,7 +92,7 @@ class PoseScores:
 def speed_score(
     q_pred: ArrayLike, t_pred: ArrayLike, q_gt: ArrayLike, t_gt: ArrayLike, apply_thresholds: bool
 ) -> PoseScores:
-    """All per-image errors of SPEC §9 for N images (quaternions wxyz, translations in m)."""
+    """All per-image errors of conventions §9 for N images (quaternions wxyz, translations in m)."""
     e_t = relative_translation_error(t_pred, t_gt, apply_thresholds)
     e_q = official_rotation_error(q_pred, q_gt, apply_thresholds)
     return PoseScores(

@@ -13,7 +13,7 @@ B, N, C = 3, 7, 16
 
 
 def _direct_paup(paup: PAUP, cls, patches, logvar_offset=None):
-    """SPEC §6 written out: per-patch keys and values, softmax, weighted sum."""
+    """docs/conventions.md §6 written out: per-patch keys and values, softmax, weighted sum."""
     q = paup.q(cls)  # (B, C)
     k = patches @ paup.k.weight.T  # (B, N, C)
     v = paup.v(patches)  # (B, N, C)

@@ -1,4 +1,4 @@
-"""The procedural Tango holds the 11 SPEC keypoints exactly."""
+"""The procedural Tango holds the 11 Tango keypoints (docs/conventions.md §3) exactly."""
 
 from __future__ import annotations
 

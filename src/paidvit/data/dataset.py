@@ -1,4 +1,6 @@
-"""The training and evaluation dataset: exact crops, augmentation, targets (SPEC §4, §5, §7).
+"""The training and evaluation dataset: exact crops, augmentation, targets.
+
+Conventions: docs/conventions.md §4, §5, §7.
 
 A sample is a dict::
 

@@ -1,7 +1,8 @@
 """Fourier amplitude mixing (FPM): another image's illumination, this image's structure.
 
 The crop's spectrum keeps its phase; inside a centred low-frequency square of half-width
-``window · min(H, W)`` its amplitude becomes ``(1 − λ)·A + λ·A_other`` (SPEC §7, after
+``window · min(H, W)`` its amplitude becomes ``(1 − λ)·A + λ·A_other``
+(docs/conventions.md §7, after
 FDA, Yang & Soatto 2020). The pose labels do not change. The other image comes from the
 training set or from ``augment.fpm.extra_dir`` (e.g. unlabeled lightbox/sunlamp images)
 and is used whole, decoded at 1/8 scale (its low frequencies are all FPM reads).

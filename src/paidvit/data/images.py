@@ -30,7 +30,7 @@ _READ_FLAGS = {
     8: cv2.IMREAD_REDUCED_GRAYSCALE_8,
 }
 MASK_THRESHOLD = 128
-"""Mask pixels ≥ this are foreground (SPEC §3)."""
+"""Mask pixels ≥ this are foreground (docs/conventions.md §3)."""
 
 
 @dataclass(frozen=True)

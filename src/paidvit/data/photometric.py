@@ -1,4 +1,4 @@
-"""Photometric augmentation that records what it applied (SPEC §7, L_illum).
+"""Photometric augmentation that records what it applied (docs/conventions.md §7, L_illum).
 
 Plain numpy/OpenCV transforms on a grayscale crop in ``[0, 1]``, so that every applied
 parameter is known exactly (albumentations would hide them behind its own sampling).

@@ -1,6 +1,6 @@
 """Reading a SPEED+ root: the camera, the label files and where images and masks are.
 
-Layout (SPEC §3)::
+Layout (docs/conventions.md §3)::
 
     ROOT/camera.json
     ROOT/synthetic/{images/, train.json, validation.json, [masks/]}

@@ -1,4 +1,6 @@
-"""Where each view's crop is: target box, training jitter, wide crops, the SE(2) view (SPEC §4).
+"""Where each view's crop is: target box, training jitter, wide crops, the SE(2) view.
+
+Conventions: docs/conventions.md §4.
 
 All geometry comes from :mod:`paidvit.geometry`; this module only decides the crops.
 Everything is float64 torch, for one sample.

@@ -1,4 +1,4 @@
-"""Kelvins SPEED+ submission files: writing, strict reading and scoring (SPEC §9).
+"""Kelvins SPEED+ submission files: writing, strict reading and scoring (docs/conventions.md §9).
 
 A submission is a CSV with no header and one line per hardware-in-the-loop image::
 

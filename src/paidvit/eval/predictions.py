@@ -28,7 +28,7 @@ from ..errors import UserError
 from ..metrics import PoseScores, speed_score
 
 POSE_OUTPUT_NAMES: tuple[str, ...] = ("Ux", "Uy", "Uz", *(f"r6d_{i}" for i in range(6)))
-"""Names of the 9 pose-head outputs ``[Ux, Uy, Uz, r6d(6)]`` (SPEC §5)."""
+"""Names of the 9 pose-head outputs ``[Ux, Uy, Uz, r6d(6)]`` (docs/conventions.md §5)."""
 
 _Q, _T = ("qw", "qx", "qy", "qz"), ("tx", "ty", "tz")
 _POSE_COLUMNS = (*_Q, *_T, *(f"{c}_gt" for c in (*_Q, *_T)))

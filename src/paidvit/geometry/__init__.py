@@ -1,4 +1,4 @@
-"""Pose geometry: pure, batched, differentiable torch functions (SPEC §2, §4, §5).
+"""Pose geometry: pure, batched, differentiable torch functions (docs/conventions.md §2, §4, §5).
 
 Every function works on any leading dimensions, in float32 and float64. Rotations are
 named by their frames (``R_cam_obj`` maps body to camera coordinates), quaternions are

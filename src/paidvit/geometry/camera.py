@@ -1,4 +1,4 @@
-"""The pinhole camera with OpenCV's 5-coefficient lens distortion (SPEC §2, §3).
+"""The pinhole camera with OpenCV's 5-coefficient lens distortion (docs/conventions.md §2, §3).
 
 Pixels: origin at the centre of the top-left pixel, u right, v down. Camera frame:
 x right, y down, z along the optical axis. ``K`` ``(..., 3, 3)`` and ``dist``

@@ -1,4 +1,4 @@
-"""Square crops around the target and the affine that resamples them (SPEC §4).
+"""Square crops around the target and the affine that resamples them (docs/conventions.md §4).
 
 A crop is ``(..., 3)`` = ``(crop_cx, crop_cy, s)`` in full-image pixels: a square of
 side ``s`` centred on ``(crop_cx, crop_cy)``. Its input image of ``out_size`` pixels

@@ -3,7 +3,8 @@
 ``q_vbs2tango_true`` is scalar-first ``[qw, qx, qy, qz]`` and ``R_cam_obj`` is its
 ordinary (Hamilton) rotation matrix, i.e.
 ``scipy.spatial.transform.Rotation.from_quat([qx, qy, qz, qw]).as_matrix()``;
-``r_Vo2To_vbs_true`` is ``t_cam_obj`` in metres (SPEC §2). ESA's ``quat2dcm`` returns the
+``r_Vo2To_vbs_true`` is ``t_cam_obj`` in metres (docs/conventions.md §2).
+ESA's ``quat2dcm`` returns the
 transpose of this matrix; do not use it.
 """
 

@@ -1,4 +1,4 @@
-"""Intermediate targets and the parameter-free pose recovery (SPEC §5).
+"""Intermediate targets and the parameter-free pose recovery (docs/conventions.md §5).
 
 ``U = (Ux, Uy, Uz)``: the distorted image of the body origin relative to the crop,
 ``Ux = (u − crop_cx)/s``, ``Uy = (v − crop_cy)/s``, and ``Uz = log(Z / Z_ref)`` with the

@@ -1,7 +1,7 @@
 """Rotation representations: quaternions (wxyz), matrices, the 6D encoding, angles.
 
 All functions are pure torch, batched over any leading dimensions, work in float32 and
-float64 and are differentiable. Conventions (SPEC §2):
+float64 and are differentiable. Conventions (docs/conventions.md §2):
 
 * quaternions are scalar-first ``(w, x, y, z)``, Hamilton, sign free;
 * the 6D encoding (Zhou et al.) is the first two **columns** of R, stored as
@@ -179,7 +179,7 @@ def ray_rotation(direction: Tensor) -> Tensor:
 
 
 def camera_to_apparent(R_cam_obj: Tensor, t_cam_obj: Tensor) -> Tensor:
-    """Apparent (allocentric) rotation ``R_ray(t)ᵀ R_cam_obj`` ``(..., 3, 3)`` (SPEC §5)."""
+    """Apparent (allocentric) rotation ``R_ray(t)ᵀ R_cam_obj`` ``(..., 3, 3)`` (conventions §5)."""
     return ray_rotation(t_cam_obj).transpose(-1, -2) @ R_cam_obj
 
 

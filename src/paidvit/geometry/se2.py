@@ -1,4 +1,4 @@
-"""In-plane (SE(2)) rotation of a view about the principal point (SPEC §7, L_se2).
+"""In-plane (SE(2)) rotation of a view about the principal point (docs/conventions.md §7, L_se2).
 
 Rotating the camera about its optical axis by ``θ`` turns a pose into
 ``R' = Rz(θ) R``, ``t' = Rz(θ) t`` and moves every pinhole pixel by the affine

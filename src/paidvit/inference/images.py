@@ -3,7 +3,8 @@
 Images are handled as single-channel ``float32`` arrays ``(H, W)`` in ``[0, 1]`` (the data
 pipeline's convention): 8-bit inputs are divided by 255, 16-bit inputs by 65535, colour
 inputs are converted to grey (ITU-R BT.601 weights, OpenCV's ``cvtColor``), an alpha
-channel is dropped. A crop ``(crop_cx, crop_cy, s)`` (full-image pixels, SPEC §4) becomes
+channel is dropped. A crop ``(crop_cx, crop_cy, s)`` (full-image pixels,
+docs/conventions.md §4) becomes
 a model input of ``S × S`` pixels with the data pipeline's one warp per view; pixels
 outside the image are 0. Large crops (side ≥ 2·S, e.g. the whole-image crop of
 localisation pass 1) are warped from the image shrunk by the same power of two (≤ 8) the

@@ -1,4 +1,7 @@
-"""L_illum: Smooth-L1 between Φ_illum(l_cls) and the photometric targets (SPEC §7)."""
+"""L_illum: Smooth-L1 between Φ_illum(l_cls) and the photometric targets.
+
+Conventions: docs/conventions.md §7.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""L_mask: BCE + Dice on the coarse mask logits (SPEC §7)."""
+"""L_mask: BCE + Dice on the coarse mask logits (docs/conventions.md §7)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""L_mid on the intermediate targets ``[Ux, Uy, Uz, r6d]``: Smooth-L1 or Gaussian NLL (SPEC §7)."""
+"""L_mid on the intermediate targets ``[Ux, Uy, Uz, r6d]``: Smooth-L1 or Gaussian NLL.
+
+Conventions: docs/conventions.md §7.
+"""
 
 from __future__ import annotations
 

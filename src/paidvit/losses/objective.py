@@ -1,4 +1,4 @@
-"""The PAID-ViT training objective ``L = Σ_k w_k L_k`` (SPEC §7), outside the model.
+"""The PAID-ViT training objective ``L = Σ_k w_k L_k`` (docs/conventions.md §7), outside the model.
 
 :class:`PaidVitObjective` runs the model on the views a :class:`~paidvit.data.PoseBatch`
 carries — in **one** forward pass over the concatenated images (exactly equivalent to

@@ -1,4 +1,7 @@
-"""L_orth: the structure and illumination streams should be orthogonal, token by token (SPEC §7)."""
+"""L_orth: the structure and illumination streams should be orthogonal, token by token.
+
+Conventions: docs/conventions.md §7.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""L_ppc: projected pose consistency between the weak and the strong photometric view (SPEC §7)."""
+"""L_ppc: projected pose consistency between the weak and the strong photometric view.
+
+Conventions: docs/conventions.md §7.
+"""
 
 from __future__ import annotations
 

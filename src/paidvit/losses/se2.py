@@ -1,4 +1,7 @@
-"""L_se2: the rotated view's prediction, mapped back, must agree with the plain view's (SPEC §7)."""
+"""L_se2: the rotated view's prediction, mapped back, must agree with the plain view's.
+
+Conventions: docs/conventions.md §7.
+"""
 
 from __future__ import annotations
 

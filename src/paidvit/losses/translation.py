@@ -1,4 +1,4 @@
-"""L_trans: Smooth-L1 on the recovered camera-frame translation (SPEC §7)."""
+"""L_trans: Smooth-L1 on the recovered camera-frame translation (docs/conventions.md §7)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""PAID-ViT: backbone, IDTD with PAUP and SPM, heads, and the model class (SPEC §6).
+"""PAID-ViT: backbone, IDTD with PAUP and SPM, heads, and the model class (docs/conventions.md §6).
 
 Public API::
 

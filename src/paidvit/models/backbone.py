@@ -1,4 +1,4 @@
-"""The timm ViT backbone: image → CLS descriptor and patch tokens (SPEC §6).
+"""The timm ViT backbone: image → CLS descriptor and patch tokens (docs/conventions.md §6).
 
 A thin wrapper over any timm Vision Transformer with a class token, plain or hybrid
 (a CNN stem feeding the ViT blocks, e.g. ``vit_tiny_r_s16_p8_224``). Register tokens are

@@ -1,4 +1,7 @@
-"""Prediction heads: pose regressor, coarse mask decoder, illumination regressor (SPEC §6)."""
+"""Prediction heads: pose regressor, coarse mask decoder, illumination regressor.
+
+Conventions: docs/conventions.md §6.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +10,7 @@ from timm.layers import Mlp
 from torch import Tensor, nn
 
 POSE_DIM = 9
-"""Pose head outputs ``[Ux, Uy, Uz, r6d(6)]`` (SPEC §5)."""
+"""Pose head outputs ``[Ux, Uy, Uz, r6d(6)]`` (docs/conventions.md §5)."""
 _IDENTITY_R6D = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 

@@ -1,4 +1,6 @@
-"""IDTD: illumination-disentangled token streams, and PAUP pooling with SPM (SPEC §6).
+"""IDTD: illumination-disentangled token streams, and PAUP pooling with SPM.
+
+Conventions: docs/conventions.md §6.
 
 * :class:`TokenStreams` — token-wise ``S = MLP_s(x)`` and ``l = MLP_l(x)`` on the CLS
   token and every patch token.

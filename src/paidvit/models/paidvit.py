@@ -1,8 +1,9 @@
 """The PAID-ViT model: one class whose variants (G0–G3, T0-s/T1-raw-z/T3-s+l) are config switches.
 
-Pipeline (SPEC §6): crop ``(B, 3, H, W)`` → timm ViT → tokens ``(B, 1+N, C)`` (CLS first)
-→ IDTD streams ``S = MLP_s``, ``l = MLP_l`` → PAUP pooling of the chosen token source →
-``z_pose`` → pose head ``(B, 9) = [Ux, Uy, Uz, r6d]`` → :func:`output_to_pose`.
+Pipeline (docs/conventions.md §6): crop ``(B, 3, H, W)`` → timm ViT → tokens
+``(B, 1+N, C)`` (CLS first) → IDTD streams ``S = MLP_s``, ``l = MLP_l`` → PAUP pooling
+of the chosen token source → ``z_pose`` → pose head ``(B, 9) = [Ux, Uy, Uz, r6d]`` →
+:func:`output_to_pose`.
 A part that is switched off is ``None``, never a different class:
 
 * ``idtd: false`` → no streams; the pose reads the raw tokens (``token_source: T1-raw-z``).
@@ -37,7 +38,7 @@ class PaidVitOutput:
     """What :meth:`PaidViT.forward` returns, the same type in train and eval.
 
     Attributes:
-        pose: ``(B, 9)`` ``[Ux, Uy, Uz, r6d(6)]`` crop-relative targets (SPEC §5).
+        pose: ``(B, 9)`` ``[Ux, Uy, Uz, r6d(6)]`` crop-relative targets (docs/conventions.md §5).
         z_pose: ``(B, D)`` the pose descriptor (D = C without PAUP, 2C with it).
         pose_logvar: ``(B, 9)`` predicted log-variances of ``pose`` (``nll: true``) or None.
         alpha: ``(B, N)`` PAUP weights actually used (after SPM in training) or None.

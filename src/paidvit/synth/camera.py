@@ -46,7 +46,7 @@ class CameraModel:
 
     Attributes:
         width, height: image size in pixels.
-        K: ``(3, 3)`` float64 intrinsics, pixels (pixel-centre convention, SPEC §2).
+        K: ``(3, 3)`` float64 intrinsics, pixels (pixel-centre convention, docs/conventions.md §2).
         dist: ``(5,)`` float64 OpenCV distortion ``(k1, k2, p1, p2, k3)``.
         focal_length_m: physical ``(fx, fy)`` in metres.
     """
@@ -102,7 +102,7 @@ class CameraModel:
 
 
 def speedplus_camera(size: tuple[int, int] = SPEEDPLUS_IMAGE_SIZE) -> CameraModel:
-    """The SPEED+ camera (SPEC §3) for an image of ``size = (width, height)`` pixels."""
+    """The SPEED+ camera (conventions §3) for an image of ``size = (width, height)`` pixels."""
     width, height = size
     K = torch.tensor(SPEEDPLUS_CAMERA_MATRIX, dtype=torch.float64)
     if (width, height) != SPEEDPLUS_IMAGE_SIZE:

@@ -1,4 +1,4 @@
-"""Writing a synthetic dataset in the exact SPEED+ layout (SPEC §3).
+"""Writing a synthetic dataset in the exact SPEED+ layout (docs/conventions.md §3).
 
 ::
 

@@ -132,7 +132,7 @@ class UniformPoseSampler:
 class CorridorPoseSampler:
     """An approach corridor: attitudes in a cone around a nominal *apparent* attitude.
 
-    The apparent rotation (SPEC §5, the attitude as seen along the line of sight) is
+    The apparent rotation (docs/conventions.md §5, the attitude as seen along the line of sight) is
     ``R_app = R_tilt · Rz(ψ) · R_nominal``: ``ψ`` uniform in ``±roll_deg`` about the line
     of sight, then a tilt about a random axis perpendicular to it by an angle uniform on
     the spherical cap of half-angle ``cone_deg``. The camera-frame rotation is

@@ -1,4 +1,5 @@
-"""A procedural Tango-like spacecraft whose geometry holds the 11 SPEC §3 keypoints exactly.
+"""A procedural Tango-like spacecraft whose geometry holds the 11 Tango keypoints
+exactly (docs/conventions.md §3).
 
 Body frame of SPEED+'s Tango, metres. Parts:
 

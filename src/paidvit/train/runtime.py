@@ -44,7 +44,8 @@ def resolve_device(name: str, local_rank: int = 0) -> torch.device:
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
     """The autocast dtype, or None for plain fp32.
 
-    ``auto`` is bf16 autocast on CUDA and fp32 on CPU (SPEC protocol); ``bf16`` forces bf16
+    ``auto`` is bf16 autocast on CUDA and fp32 on CPU (the paper's protocol,
+    docs/conventions.md §8); ``bf16`` forces bf16
     autocast on either device; ``fp32`` disables autocast.
     """
     if precision == "fp32" or (precision == "auto" and device.type != "cuda"):

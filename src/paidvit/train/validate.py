@@ -1,4 +1,4 @@
-"""Validation: the model's poses on a split and the official score (SPEC §9).
+"""Validation: the model's poses on a split and the official score (docs/conventions.md §9).
 
 :func:`predict_split` runs a model (the EMA weights during training) over a loader of
 test crops and returns a :class:`~paidvit.eval.predictions.DomainPredictions`;
