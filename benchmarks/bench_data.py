@@ -11,8 +11,8 @@ generated once into ``--data``, default ``/tmp/paidvit-bench-data``), this times
 sample: decode, mask, crop geometry, one warp per view, photometric augmentation, FPM,
 targets — with one OpenCV and one torch thread, for
 
-* **G0** (``configs/g0.yaml``: one view, no FPM) and **G3** (``configs/g3.yaml``: weak
-  and strong views of one crop, the SE(2) view, FPM), ViT-B/16 input (224 px, mask 56);
+* **G0** (``configs/g0.yaml``: one view, no FPM) and **G3** (``configs/g3.yaml``: the
+  plain and the weak view of one crop, the SE(2) view, FPM), ViT-B/16 input (224 px, mask 56);
 * raw JPEGs with reduced-scale decoding (``data.reduced_decode``, the default), raw
   JPEGs decoded at full scale, and the crop cache (``paidvit data cache``, S = 512,
   region 2.5).

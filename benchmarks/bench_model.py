@@ -10,9 +10,10 @@ Usage::
 * **Inference overhead**: the PAID-ViT inference path (G3 in eval mode: backbone, IDTD
   structure stream, PAUP, pose head) against timm's bare ``forward_features`` of the
   *same* backbone instance on the same batch, under ``torch.inference_mode``. Goal ≤ 5 %.
-* **Training step**: one optimizer step (objective, backward, AdamW) of G3 with paired
-  views (plain + strong + rotated, the extra views on ``loss.consistency_fraction`` of
-  the batch) against one G0 step (plain view only) on the same batch size. Goal ≤ 2.2×.
+* **Training step**: one optimizer step (objective, backward, AdamW) of G3 with its
+  views (plain and rotated with gradient, the weak L_ppc teacher without; the extra
+  views on ``loss.consistency_fraction`` of the batch) against one G0 step (plain view
+  only) on the same batch size. Goal ≤ 2.2×.
   G3 with ``consistency_fraction=1`` is timed too, for reference.
 
 Both comparisons are timed interleaved in one process (see ``common``) and reported as
@@ -86,7 +87,7 @@ def train_step_workload(setting: Setting, stage: str = "g3", *extra: str) -> Cal
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-5)
     batch = synthetic_batch(
         setting.batch_size, img_size=model.img_size, mask_size=model.mask_size[0],
-        num_illum=len(ILLUM_TARGET_NAMES), strong=cfg.data.paired_views,
+        num_illum=len(ILLUM_TARGET_NAMES), weak=cfg.data.paired_views,
         rotated=cfg.data.se2_view, rotation_target=cfg.model.rotation_target,
     )  # fmt: skip
 
@@ -189,8 +190,8 @@ def format_result(setting: Setting, result: dict[str, Any], info: dict[str, Any]
         f1 = [f"{result[f'g3_f1_over_g0{k}']:.2f}×" for k in ("", "_cpu", "_flops")]
         table += [
             ("G0 training step (plain view)", tr["g0_step"], "1", "1", "1", ""),
-            ("G3 training step (3 views, fraction 0.5)", tr["g3_step"], *g3, "≤ 2.2×"),
-            ("G3 training step (3 views, fraction 1.0)", tr["g3_step_fraction_1"], *f1, "ref."),
+            ("G3 training step (fraction 0.5)", tr["g3_step"], *g3, "≤ 2.2×"),
+            ("G3 training step (fraction 1.0)", tr["g3_step_fraction_1"], *f1, "ref."),
         ]
     lines = [
         f"**{setting.name}**: `{' '.join(setting.overrides)}`, batch {setting.batch_size}, "

@@ -20,8 +20,8 @@ and CPU clocks at each record). Reported:
   shared CPU with one torch thread and ``--workers 0`` close to the idle-machine rate;
 * ``peak_gpu_gib``: ``torch.cuda.max_memory_allocated`` of the run (GPU only).
 
-"Images" are plain-view images (the batch size); G3 also runs its strong and rotated
-views on ``loss.consistency_fraction`` of them. Without ``--data`` a small synthetic
+"Images" are plain-view images (the batch size); G3 also runs its weak teacher and
+rotated views on ``loss.consistency_fraction`` of them. Without ``--data`` a small synthetic
 SPEED+ root is generated first (:func:`paidvit.synth.generate_dataset`, 320×200) in a
 temporary folder. On a GPU the precision is the config's ``auto`` (bf16 autocast).
 """

@@ -87,7 +87,7 @@ def train_step(ctx: Context) -> Section:
             label=f"G3 training step (consistency fraction {fraction}) / G0 step",
             ratio=raw[key],
             meaning="optimizer step (objective, backward, AdamW) of the full model with "
-            "plain + strong + rotated views vs the FastPose-style baseline"
+            "plain + rotated views and the weak teacher vs the FastPose-style baseline"
             + (" (goal ≤ 2.2×)" if fraction == "0.5" else " (every sample's extra views)"),
             absolute=f"{_ms(rows[row])} vs {_ms(rows['g0_step'])} per step of "
             f"{ctx.setting.batch_size} images; process CPU time {raw[key + '_cpu']:.2f}×, "
@@ -159,7 +159,7 @@ def loader(ctx: Context) -> Section:
         absolute=f"model {model_rate:.1f} images/s ({ctx.threads} threads, batch "
         f"{setting.batch_size}) vs loader {per_worker:.1f} samples/s per worker, "
         f"{per_core:.1f} per CPU-second (1 thread; {width}×{height} JPEGs, reduced decode, "
-        f"weak + strong + rotated views, FPM, {model.img_size} px input, {len(ds)} images a "
+        f"plain + weak + rotated views, FPM, {model.img_size} px input, {len(ds)} images a "
         "round)",
         rounds=round_ratios(
             timings["loader"].samples_s, timings["model"].samples_s, setting.batch_size / len(ds)

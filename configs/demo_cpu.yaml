@@ -18,5 +18,5 @@ train:
   val_every_epochs: 1
 data:
   num_workers: 1
-  wide_crop_prob: 0.0   # G3's 0.25 whole-image crops (mask localisation) cost too much here
+  wide_crop_prob: 0.0   # no whole-image crops: g3_localize.yaml's 0.25 cost too much here
 eval: {batch_size: 64, domains: [validation]}

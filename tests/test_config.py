@@ -2,15 +2,45 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
+import yaml
 
 from paidvit.config import Config, config_from_dict, config_to_dict, load_config
 from paidvit.errors import UserError
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yaml"))
+MODEL_CARD = CONFIG_DIR.parent / "docs" / "model_card.md"
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _ladder_rows() -> list[tuple[str, str, dict]]:
+    """``(config, parent, {dotted key: value})`` of the model card's key-by-key table."""
+    text = MODEL_CARD.read_text().split("### The ladder, key by key", 1)[1]
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or not cells[0].startswith("`") or "yaml" not in cells[0]:
+            continue
+        pairs = re.findall(r"`([\w.]+): ([^`]+)`", cells[2])
+        rows.append((cells[0].strip("`"), cells[1].strip("`"),
+                     {k: yaml.safe_load(v) for k, v in pairs}))  # fmt: skip
+    return rows
+
+
+LADDER = _ladder_rows()
 
 
 def test_there_are_configs():
@@ -23,6 +53,21 @@ def test_every_config_file_loads_and_round_trips(path):
     cfg = load_config(path)
     assert isinstance(cfg, Config)
     assert config_from_dict(config_to_dict(cfg)) == cfg
+
+
+def test_the_model_card_lists_every_rung():
+    assert [row[0] for row in LADDER] == [
+        "g0.yaml", "g1.yaml", "g2.yaml", "g3.yaml", "g3_localize.yaml",
+        "t0_s.yaml", "t1_raw_z.yaml", "t3_s_l.yaml",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(("config", "parent", "changes"), LADDER, ids=[r[0] for r in LADDER])
+def test_each_rung_changes_exactly_the_keys_the_model_card_lists(config, parent, changes):
+    child = _flat(config_to_dict(load_config(CONFIG_DIR / config)))
+    base = _flat(config_to_dict(load_config(CONFIG_DIR / parent)))
+    diff = {key: child[key] for key in child if child[key] != base[key]}
+    assert diff == changes
 
 
 def test_ablation_ladder_is_cumulative():

@@ -37,7 +37,7 @@ def test_cache_gives_the_raw_targets(mini, cache_dir: Path, train: bool, augment
     raw, cached = make_dataset(mini, split, **kw), make_dataset(mini, split, cache=cache_dir, **kw)
     for i in range(len(raw)):
         a, b = raw[i], cached[i]
-        for kind in ("plain", "strong", "rotated"):
+        for kind in ("plain", "weak", "rotated"):
             if a[kind] is None:
                 assert b[kind] is None
                 continue

@@ -11,7 +11,7 @@ import torch
 
 from paidvit.config import AugmentConfig
 from paidvit.constants import TANGO_KEYPOINTS_M
-from paidvit.data import open_speedplus
+from paidvit.data import ILLUM_TARGET_NAMES, PoseDataset, open_speedplus
 from paidvit.data.images import ImageSource, read_gray, reduction_for, warp
 from paidvit.data.photometric import neutral_illum_targets
 from paidvit.data.views import points_in_input
@@ -24,8 +24,9 @@ from paidvit.geometry import (
     speedplus_label_to_pose,
 )
 
-from .conftest import make_dataset
+from .conftest import MEAN, STD, make_dataset
 
+PHOTOMETRIC = [name for name in ILLUM_TARGET_NAMES if name != "fpm"]
 ALL_GEOMETRY = {"wide_crop_prob": 0.3, "paired_views": True, "se2_view": True}
 KEYPOINTS = torch.tensor(TANGO_KEYPOINTS_M, dtype=torch.float64)
 
@@ -48,7 +49,7 @@ def test_targets_recover_the_label_pose_for_every_view(mini, rotation_target: st
         sample = ds[i]
         R_label, t_label = _label_pose(ds.records[i])
         theta = torch.tensor(sample["theta_rad"], dtype=torch.float64)
-        expected = {"plain": (R_label, t_label), "strong": (R_label, t_label),
+        expected = {"plain": (R_label, t_label), "weak": (R_label, t_label),
                     "rotated": se2_rotate_pose(R_label, t_label, theta)}  # fmt: skip
         for kind, (R_exp, t_exp) in expected.items():
             v = _f64(sample[kind])
@@ -103,7 +104,7 @@ def test_test_mode_crop_is_the_padded_mask_box(mini) -> None:
     ds = make_dataset(mini, "validation", train=False, data={"pad": 1.3})
     for i in range(len(ds)):
         sample = ds[i]
-        assert sample["strong"] is None and sample["rotated"] is None
+        assert sample["weak"] is None and sample["rotated"] is None
         mask = cv2.imread(str(ds.records[i].mask_path), cv2.IMREAD_GRAYSCALE) >= 128
         x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
         cx, cy, s = sample["plain"]["crop"].tolist()
@@ -167,11 +168,11 @@ def test_same_seed_epoch_index_give_the_same_sample(mini) -> None:
         make_dataset(mini, data=ALL_GEOMETRY, seed=7),
     )
     s1, s2 = a[(3, 4)], b[(3, 4)]
-    for kind in ("plain", "strong", "rotated"):
+    for kind in ("plain", "weak", "rotated"):
         for key, value in s1[kind].items():
             torch.testing.assert_close(value, s2[kind][key], rtol=0, atol=0)
     b.set_epoch(3)
-    torch.testing.assert_close(b[4]["strong"]["image"], s1["strong"]["image"], rtol=0, atol=0)
+    torch.testing.assert_close(b[4]["weak"]["image"], s1["weak"]["image"], rtol=0, atol=0)
     other_epoch, other_seed = a[(4, 4)], make_dataset(mini, data=ALL_GEOMETRY, seed=8)[(3, 4)]
     for other in (other_epoch, other_seed):
         assert not torch.equal(other["plain"]["crop"], s1["plain"]["crop"])
@@ -190,7 +191,51 @@ def test_no_masks_gives_keypoint_boxes_and_no_mask_target(broken_copy) -> None:
 def test_photometric_off_keeps_geometry_of_photometric_on(mini) -> None:
     on = make_dataset(mini, data=ALL_GEOMETRY, seed=1)
     off = make_dataset(mini, data=ALL_GEOMETRY, seed=1, augment=AugmentConfig(enabled=False))
-    for kind in ("plain", "strong", "rotated"):
+    for kind in ("plain", "weak", "rotated"):
         a, b = on[2][kind], off[2][kind]
         torch.testing.assert_close(a["crop"], b["crop"], rtol=0, atol=0)
         torch.testing.assert_close(a["mask"], b["mask"], rtol=0, atol=0)
+
+
+def _augmentation_stats(ds, kinds: tuple[str, ...], epochs: int) -> dict[str, tuple]:
+    """Per view kind: mean and variance of the number of photometric transforms fired
+    (FPM not counted: it is a G3 addition) and the mean |target − neutral|, over
+    ``epochs`` passes of the dataset."""
+    photometric = [i for i, n in enumerate(ILLUM_TARGET_NAMES) if n != "fpm"]
+    neutral = neutral_illum_targets()[photometric]
+    fired: dict[str, list[float]] = {kind: [] for kind in kinds}
+    deviation: dict[str, list[float]] = {kind: [] for kind in kinds}
+    for epoch in range(epochs):
+        for index in range(len(ds)):
+            sample = ds[epoch, index]
+            for kind in kinds:
+                illum = sample[kind]["illum"].numpy()[photometric]
+                fired[kind].append(float(np.sum(illum != neutral)))
+                deviation[kind].append(float(np.mean(np.abs(illum - neutral))))
+    return {k: (np.mean(fired[k]), np.var(fired[k]), np.mean(deviation[k])) for k in kinds}
+
+
+def _stage_dataset(root, stage: str, seed: int):
+    from paidvit.config import load_config
+
+    cfg = load_config(f"configs/{stage}.yaml")
+    return PoseDataset(root.split("train"), root.camera, data_cfg=cfg.data,
+                       augment_cfg=cfg.augment, img_size=64, patch_size=16, mean=MEAN,
+                       std=STD, train=True, seed=seed)  # fmt: skip
+
+
+def test_g2_and_g3_supervised_views_draw_the_same_augmentation(mini) -> None:
+    epochs = 20  # 240 samples a stage: a standard error of about 0.08 transforms
+    g2 = _stage_dataset(mini, "g2", seed=1)
+    g3 = _stage_dataset(mini, "g3", seed=2)  # other draws: a test of distributions
+    n = epochs * len(g2)
+    (m2, v2, d2) = _augmentation_stats(g2, ("plain",), epochs)["plain"]
+    g3_stats = _augmentation_stats(g3, ("plain", "weak", "rotated"), epochs)
+    (m3, v3, d3), (weak, v_weak, d_weak) = g3_stats["plain"], g3_stats["weak"]
+    expected = sum(getattr(AugmentConfig(), name).p for name in PHOTOMETRIC)  # 2.8
+    assert abs(m2 - m3) < 4 * np.sqrt((v2 + v3) / n), (m2, m3)
+    for mean, var, _ in ((m2, v2, d2), g3_stats["plain"], g3_stats["rotated"]):
+        assert abs(mean - expected) < 4 * np.sqrt(var / n), (mean, expected)  # full augment
+    assert abs(d2 - d3) < 0.25 * d2  # the strengths too (mean |target − neutral|)
+    # the weak teacher is milder, by far more than the sampling error (the test's power)
+    assert m3 - weak > 8 * np.sqrt((v3 + v_weak) / n) and d_weak < 0.7 * d3

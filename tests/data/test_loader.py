@@ -19,7 +19,7 @@ def _batches(loader, epoch: int, n: int = 2) -> list[PoseBatch]:
 def _assert_same(a: PoseBatch, b: PoseBatch) -> None:
     assert a.filenames == b.filenames
     torch.testing.assert_close(a.index, b.index)
-    for kind in ("plain", "strong", "rotated"):
+    for kind in ("plain", "weak", "rotated"):
         va, vb = getattr(a, kind), getattr(b, kind)
         for name in ("image", "crop", "U", "r6d", "mask", "illum"):
             torch.testing.assert_close(getattr(va, name), getattr(vb, name), rtol=0, atol=0)
@@ -29,7 +29,7 @@ def test_collated_batch_shapes(mini) -> None:
     ds = make_dataset(mini, data=G3, img_size=64)
     batch = next(iter(build_loader(ds, batch_size=4, shuffle=True, num_workers=0, seed=0)))
     assert isinstance(batch, PoseBatch) and len(batch.filenames) == 4
-    for view in (batch.plain, batch.strong, batch.rotated):
+    for view in (batch.plain, batch.weak, batch.rotated):
         assert view.image.shape == (4, 3, 64, 64) and view.image.dtype == torch.float32
         assert view.mask.shape == (4, 1, 16, 16) and view.has_mask.dtype == torch.bool
         assert view.K.shape == (4, 3, 3) and view.dist.shape == (4, 5)
@@ -41,7 +41,7 @@ def test_collated_batch_shapes(mini) -> None:
     assert moved.rotated is not None and moved.plain.keypoints is not None
     test = make_dataset(mini, "validation", train=False, img_size=64)
     plain_only = next(iter(build_loader(test, batch_size=3, shuffle=False, num_workers=0, seed=0)))
-    assert plain_only.strong is None and plain_only.rotated is None and plain_only.theta_rad is None
+    assert plain_only.weak is None and plain_only.rotated is None and plain_only.theta_rad is None
     assert plain_only.index.tolist() == [0, 1, 2]
 
 

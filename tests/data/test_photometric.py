@@ -38,9 +38,9 @@ def test_targets_are_neutral_with_augmentation_off(mini) -> None:
             n: TransformConfig(0.0, 0.0, 0.0) for n in PHOTOMETRIC})):  # fmt: skip
         ds = make_dataset(mini, augment=augment, seed=4)
         sample = ds[3]
-        for kind in ("plain", "strong", "rotated"):
+        for kind in ("plain", "weak", "rotated"):
             np.testing.assert_array_equal(sample[kind]["illum"].numpy(), neutral_illum_targets())
-        torch.testing.assert_close(sample["plain"]["image"], sample["strong"]["image"])
+        torch.testing.assert_close(sample["plain"]["image"], sample["weak"]["image"])
     neutral = dict(zip(ILLUM_TARGET_NAMES, neutral_illum_targets(), strict=True))
     assert neutral["brightness"] == neutral["contrast"] == neutral["gamma"] == 0.5
     assert all(v == 0 for k, v in neutral.items() if k not in ("brightness", "contrast", "gamma"))
@@ -144,12 +144,12 @@ def test_fpm_lambda_is_the_recorded_target() -> None:
     assert image.mean() > _image().mean() + 0.1 * lam  # the bright partner's DC is mixed in
 
 
-def test_dataset_strong_view_differs_only_in_pixels_and_targets(mini) -> None:
+def test_dataset_weak_view_differs_only_in_pixels_and_targets(mini) -> None:
     cfg = AugmentConfig(fpm=FPMConfig(p=1.0), brightness=TransformConfig(1.0, 0.1, 0.2))
     sample = make_dataset(mini, augment=cfg, seed=9)[1]
-    plain, strong = sample["plain"], sample["strong"]
+    plain, weak = sample["plain"], sample["weak"]
     b = ILLUM_TARGET_NAMES.index("brightness")
-    assert plain["illum"][b] != strong["illum"][b]  # weak and strong draws differ
-    assert strong["illum"][ILLUM_TARGET_NAMES.index("fpm")] > 0
+    assert plain["illum"][b] != weak["illum"][b]  # full and weak draws differ
+    assert plain["illum"][ILLUM_TARGET_NAMES.index("fpm")] > 0  # the plain view: full aug
     for key in ("crop", "U", "r6d", "mask", "R_cam_obj", "t_cam_obj"):
-        torch.testing.assert_close(plain[key], strong[key], rtol=0, atol=0)
+        torch.testing.assert_close(plain[key], weak[key], rtol=0, atol=0)

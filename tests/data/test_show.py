@@ -21,7 +21,7 @@ def test_show_draws_every_view_with_overlays(mini, tmp_path: Path) -> None:
     tile = 224 + 2
     assert grid.shape[0] % tile == 0 and grid.shape[1] % tile == 0
     tiles = (grid.shape[0] // tile) * (grid.shape[1] // tile)
-    assert tiles == 12  # 4 samples × (plain, strong, SE(2)) in G3
+    assert tiles == 12  # 4 samples × (plain, weak, SE(2)) in G3
     b, g, r = grid[..., 0].astype(int), grid[..., 1].astype(int), grid[..., 2].astype(int)
     assert ((r > 200) & (g < 80) & (b < 80)).sum() > 100  # keypoints and x axis
     assert ((g > 180) & (r < 60) & (b < 60)).sum() > 100  # mask outline and y axis

@@ -21,9 +21,11 @@ class LookupModel(nn.Module):
         self.table = table
         self.offset = nn.Parameter(torch.zeros(9))
         self.calls: list[int] = []
+        self.grad_enabled: list[bool] = []
 
     def forward(self, image, with_mask=None, with_aux=None, aux_count=None):
         self.calls.append(image.shape[0])
+        self.grad_enabled.append(torch.is_grad_enabled())
         ids = image[:, 0, 0, 0].round().long().tolist()
         pose = torch.stack([self.table[i] for i in ids]) + self.offset
         return PaidVitOutput(pose=pose, z_pose=pose)
@@ -32,7 +34,7 @@ class LookupModel(nn.Module):
 def _tag(batch):
     """Give every image of every view a unique id and return id → its exact targets."""
     table, next_id = {}, 0
-    for view in (batch.plain, batch.strong, batch.rotated):
+    for view in (batch.plain, batch.weak, batch.rotated):
         for i in range(view.image.shape[0]):
             view.image[i, 0, 0, 0] = next_id
             table[next_id] = torch.cat((view.U[i], view.r6d[i]))
@@ -55,7 +57,25 @@ def test_exact_predictions_give_zero_loss_on_every_view():
     assert set(loss.terms) == {"rot", "trans", "mid", "ppc", "se2"}
     for name, value in loss.terms.items():
         assert value.item() < 1e-4, name
-    assert model.calls == [12]  # one forward over plain + strong + rotated
+    assert model.calls == [4, 8]  # the weak teacher, then one forward over plain + rotated
+    assert model.grad_enabled == [False, True]
+
+
+def test_plain_view_is_the_ppc_student_and_the_weak_view_its_teacher():
+    cfg = _supervised_only(tiny_config("configs/g3.yaml", "model.nll=false"))
+    for name in ("rot", "trans", "mid", "se2"):
+        setattr(cfg.loss, name, 0.0)
+    batch = make_batch(4, IMG, MASK)
+    table = _tag(batch)
+    for i in range(4):  # the weak view predicts the plain view's targets: no disagreement
+        table[4 + i] = table[i]
+    model = LookupModel(table)
+    loss = PaidVitObjective(cfg.loss, cfg.model)(model, batch)
+    assert set(loss.terms) == {"ppc"} and loss.terms["ppc"].item() < 1e-6
+    table[4] = table[4] + torch.tensor([0.05, 0, 0, 0, 0, 0, 0, 0, 0])  # teacher moves: ppc > 0
+    loss = PaidVitObjective(cfg.loss, cfg.model)(model, batch)
+    loss.total.backward()
+    assert loss.terms["ppc"].item() > 1e-3 and model.offset.grad.abs().sum() > 0
 
 
 def test_rotated_view_is_read_in_its_own_frame():
@@ -88,14 +108,14 @@ def test_consistency_fraction_sets_the_extra_views(fraction, k):
     batch = make_batch(5, IMG, MASK)
     model = LookupModel(_tag(batch))
     PaidVitObjective(cfg.loss, cfg.model)(model, batch)
-    assert model.calls == [5 + 2 * k]
+    assert model.calls == [k, 5 + k]
 
 
 def test_views_missing_from_the_batch_are_skipped():
     cfg = tiny_config("configs/g3.yaml")
     torch.manual_seed(0)
     model = build_model(cfg.model, NUM_ILLUM).eval()
-    batch = make_batch(2, IMG, MASK, strong=False, rotated=False)
+    batch = make_batch(2, IMG, MASK, weak=False, rotated=False)
     loss = PaidVitObjective(cfg.loss, cfg.model)(model, batch)  # e.g. a validation batch
     assert set(loss.terms) == {"rot", "trans", "mid", "mask", "illum", "orth"}
 

@@ -23,10 +23,10 @@ def tiny_config(path: str | None = "configs/g3.yaml", *extra: str) -> Config:
 
 
 def make_batch(
-    B: int, img_size: int, mask_size: int, seed: int = 0, strong: bool = True, rotated: bool = True
+    B: int, img_size: int, mask_size: int, seed: int = 0, weak: bool = True, rotated: bool = True
 ) -> PoseBatch:
     """:func:`synthetic_batch` with :data:`NUM_ILLUM` illumination targets."""
     return synthetic_batch(
         B, img_size=img_size, mask_size=mask_size, num_illum=NUM_ILLUM, seed=seed,
-        strong=strong, rotated=rotated,
+        weak=weak, rotated=rotated,
     )  # fmt: skip

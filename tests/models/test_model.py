@@ -116,7 +116,7 @@ def test_token_sources(source, reads_s, reads_l):
 
 def test_recover_inverts_the_targets():
     model, _ = _tiny_model()
-    batch = make_batch(4, model.img_size, model.mask_size[0], rotated=False, strong=False)
+    batch = make_batch(4, model.img_size, model.mask_size[0], rotated=False, weak=False)
     v = batch.plain
     R, t = model.recover(torch.cat((v.U, v.r6d), -1), v.K, v.dist, v.crop)
     assert geodesic_angle(R, v.R_cam_obj).max() < 1e-3

@@ -1,7 +1,7 @@
 """The full G3 model memorises a handful of samples (slow: a few minutes on a shared CPU).
 
 Two checks: rendered samples of the ``speedplus_mini`` fixture through the real data
-pipeline (training views: jittered crop, photometric strong view, rotated view), and a
+pipeline (training views: jittered crop, weak teacher view, rotated view), and a
 batch of noise images with exact targets (the model and objective alone, no pipeline).
 """
 
@@ -80,7 +80,7 @@ def test_g3_overfits_rendered_samples_through_the_data_pipeline(speedplus_mini):
     torch.manual_seed(0)
     model = build_model(cfg.model, len(ILLUM_TARGET_NAMES))
     batch = mini_batch(speedplus_mini, cfg, model)
-    assert batch.strong is not None and batch.rotated is not None
+    assert batch.weak is not None and batch.rotated is not None
     totals = overfit(model, cfg, batch, hold=300, decay=200)
     _assert_fitted(totals, *pose_errors(model, batch))
 

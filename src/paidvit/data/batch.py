@@ -1,9 +1,9 @@
 """The batch structure shared by the data pipeline, the model's training step and the losses.
 
 One :class:`PoseView` holds a batch of crops with their exact targets; a
-:class:`PoseBatch` holds the plain view and, when the config asks (G3), the strong
-photometric view of the same geometric crop (for L_ppc) and the in-plane rotated view
-(for L_se2).
+:class:`PoseBatch` holds the plain view (fully augmented, the supervised one) and, when
+the config asks (G3), the weak photometric view of the same geometric crop (the L_ppc
+teacher) and the in-plane rotated view (for L_se2).
 """
 
 from __future__ import annotations
@@ -64,9 +64,10 @@ class PoseBatch:
     """Everything one training or evaluation step consumes.
 
     Attributes:
-        plain: the view every stage uses (the *weak* photometric view when paired).
-        strong: the strong photometric view of exactly the same geometric crop as
-            ``plain`` (same crop, labels and mask; other pixels and illum), or None.
+        plain: the view every stage uses, with the full photometric augmentation; the
+            supervised terms, the mask and the illumination head learn from it.
+        weak: the weakly augmented view of exactly the same geometric crop as ``plain``
+            (same crop, labels and mask; other pixels and illum), the L_ppc teacher, or None.
         rotated: the view rotated in-plane by ``theta_rad`` about the principal point,
             with its own exact labels (``R' = Rz(θ) R``, ``t' = Rz(θ) t``), or None.
         theta_rad: ``(B,)`` the in-plane angle of ``rotated``, or None.
@@ -75,7 +76,7 @@ class PoseBatch:
     """
 
     plain: PoseView
-    strong: PoseView | None = None
+    weak: PoseView | None = None
     rotated: PoseView | None = None
     theta_rad: Tensor | None = None
     index: Tensor | None = None
@@ -87,7 +88,7 @@ class PoseBatch:
 
         return PoseBatch(
             plain=self.plain._map(fn),
-            strong=m(self.strong),
+            weak=m(self.weak),
             rotated=m(self.rotated),
             theta_rad=m(self.theta_rad),
             index=m(self.index),

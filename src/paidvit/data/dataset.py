@@ -6,9 +6,9 @@ A sample is a dict::
 
     {
         "index": int, "filename": str,
-        "plain": View,             # every stage; the weak view when data.paired_views
-        "strong": View | None,     # data.paired_views (train): strong view of the same crop
-        "rotated": View | None,    # data.se2_view (train): in-plane rotated view
+        "plain": View,             # every stage: the fully augmented view (the supervised one)
+        "weak": View | None,       # data.paired_views (train): weak view of the same crop
+        "rotated": View | None,    # data.se2_view (train): in-plane rotated view (full aug)
         "theta_rad": float | None, # the angle of "rotated"
     }
 
@@ -18,6 +18,12 @@ without the batch dimension: ``image (3, S, S)``, ``crop (3,)``, ``K (3, 3)``,
 ``mask (1, Sm, Sm)``, ``has_mask ()``, ``illum (K,)``, ``keypoints (11, 2)`` (the Tango
 keypoints projected with the label pose, in input pixels). :func:`collate_pose_batch`
 stacks a list of samples into a :class:`~paidvit.data.batch.PoseBatch`.
+
+Augmentation per view (training): the plain and the rotated view carry the full
+augmentation (``augment``) in every stage, so the supervised terms and the illumination
+head see the same distribution with or without the consistency views; the weak view,
+added by ``data.paired_views`` as the L_ppc teacher, carries the mild
+:func:`~paidvit.data.photometric.weak_augment_config`.
 
 Randomness of sample ``i`` in epoch ``e`` comes only from ``(seed, e, i)``, so a sample
 is the same whatever the number of workers or processes, and a resumed run sees the
@@ -51,7 +57,7 @@ View = dict[str, torch.Tensor]
 Sample = dict[str, object]
 
 _IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
-_STREAMS = ("geometry", "partner", "plain", "strong", "rotated")
+_STREAMS = ("geometry", "partner", "plain", "weak", "rotated")
 """The independent random streams of one sample, spawned from (seed, epoch, index)."""
 
 
@@ -142,10 +148,10 @@ class PoseDataset(Dataset):
         self.epoch = epoch
 
     def _view_cfgs(self) -> tuple[AugmentConfig | None, AugmentConfig | None]:
-        """(plain/rotated, strong) augmentation; None = unaugmented."""
+        """(plain and rotated, weak) augmentation; None = unaugmented."""
         if not (self.train and self.augment_cfg.enabled):
             return None, None
-        return (self._weak_cfg if self.paired else self.augment_cfg), self.augment_cfg
+        return self.augment_cfg, self._weak_cfg
 
     def __getitem__(self, key: int | tuple[int, int]) -> Sample:
         """Sample ``key`` = index, or ``(epoch, index)``."""
@@ -164,17 +170,17 @@ class PoseDataset(Dataset):
                   for src, g in zip(sources, geoms, strict=True)]  # fmt: skip
         targets = self._targets(geoms, opened.mask)
         partner = self._partner(rngs["partner"])
-        plain_cfg, strong_cfg = self._view_cfgs()
-        sample: Sample = {"index": index, "filename": record.filename, "strong": None,
+        full_cfg, weak_cfg = self._view_cfgs()
+        sample: Sample = {"index": index, "filename": record.filename, "weak": None,
                           "rotated": None, "theta_rad": None}  # fmt: skip
         sample["plain"] = self._view(
-            pixels[0], geoms[0], targets[0], plain_cfg, rngs["plain"], partner
+            pixels[0], geoms[0], targets[0], full_cfg, rngs["plain"], partner
         )
         if self.paired:
-            sample["strong"] = self._view(pixels[0], geoms[0], targets[0], strong_cfg,
-                                          rngs["strong"], partner)  # fmt: skip
+            sample["weak"] = self._view(pixels[0], geoms[0], targets[0], weak_cfg,
+                                        rngs["weak"], partner)  # fmt: skip
         if self.rotated:
-            sample["rotated"] = self._view(pixels[1], geoms[1], targets[1], plain_cfg,
+            sample["rotated"] = self._view(pixels[1], geoms[1], targets[1], full_cfg,
                                            rngs["rotated"], partner)  # fmt: skip
             sample["theta_rad"] = geoms[1].theta_rad
         return sample

@@ -39,7 +39,7 @@ def collate_pose_batch(samples: list[Sample]) -> PoseBatch:
     if first["theta_rad"] is not None:
         theta = torch.tensor([s["theta_rad"] for s in samples], dtype=torch.float32)
     return PoseBatch(
-        plain=views("plain"), strong=views("strong"), rotated=views("rotated"),
+        plain=views("plain"), weak=views("weak"), rotated=views("rotated"),
         theta_rad=theta, index=torch.tensor([s["index"] for s in samples], dtype=torch.int64),
         filenames=[s["filename"] for s in samples],
     )  # fmt: skip

@@ -26,7 +26,7 @@ _POINTS = torch.tensor(
     dtype=torch.float64,
 )
 _AXIS_COLOURS = ((0, 0, 255), (0, 200, 0), (255, 80, 0))  # BGR: x red, y green, z blue
-_KIND_NAMES = {"plain": "plain", "strong": "strong", "rotated": "SE(2)"}
+_KIND_NAMES = {"plain": "plain", "weak": "weak", "rotated": "SE(2)"}
 
 
 def _tile(view: View, dataset: PoseDataset, tile_px: int, label: str) -> np.ndarray:
@@ -62,7 +62,7 @@ def sample_grid(dataset: PoseDataset, indices: list[int], tile_px: int = 224) ->
     tiles = []
     for index in indices:
         sample = dataset[index]
-        for kind in ("plain", "strong", "rotated"):
+        for kind in ("plain", "weak", "rotated"):
             if sample[kind] is not None:
                 label = f"{sample['filename']} {_KIND_NAMES[kind]}"
                 tiles.append(_tile(sample[kind], dataset, tile_px, label))

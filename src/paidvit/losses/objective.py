@@ -1,20 +1,23 @@
 """The PAID-ViT training objective ``L = Σ_k w_k L_k`` (docs/conventions.md §7), outside the model.
 
 :class:`PaidVitObjective` runs the model on the views a :class:`~paidvit.data.PoseBatch`
-carries — in **one** forward pass over the concatenated images (exactly equivalent to
-separate passes: nothing in the model mixes samples, and a single forward per step keeps
-DDP simple; the mask and auxiliary heads run on the plain view only) — recovers the
-poses with :func:`paidvit.models.output_to_pose` and returns the weighted total and
-every term by name. A term with weight 0 is not computed.
+carries, recovers the poses with :func:`paidvit.models.output_to_pose` and returns the
+weighted total and every term by name. A term with weight 0 is not computed.
 
-* plain view: L_rot, L_trans, L_mid (Smooth-L1, or NLL when the model predicts
-  log-variances), L_mask, L_illum, L_orth;
-* strong view (first ⌈f·B⌉ samples, f = ``consistency_fraction``): L_ppc against the
-  plain (weak) view, detached;
-* rotated view (first ⌈f·B⌉ samples): L_se2 against the plain view, detached.
+* plain view (full augmentation, every sample): L_rot, L_trans, L_mid (Smooth-L1, or
+  NLL when the model predicts log-variances), L_mask, L_illum, L_orth; it is also the
+  student of L_ppc on its first ⌈f·B⌉ samples (f = ``consistency_fraction``);
+* weak view (first ⌈f·B⌉ samples): the L_ppc teacher, run without gradient;
+* rotated view (full augmentation, first ⌈f·B⌉ samples): L_se2 against the plain view,
+  detached.
 
-L_ppc and L_se2 are computed when the batch carries their view (training batches of
-G3); an evaluation batch with only the plain view gives the other terms.
+The views with gradient (plain, rotated) go through **one** forward pass over the
+concatenated images (exactly equivalent to separate passes: nothing in the model mixes
+samples; the mask and auxiliary heads run on the plain view only); the weak teacher
+runs first in its own forward under ``torch.no_grad()``, which costs about a third of a
+forward-and-backward. L_ppc and L_se2 are computed when the batch carries their view
+(training batches of G3); an evaluation batch with only the plain view gives the other
+terms.
 """
 
 from __future__ import annotations
@@ -87,15 +90,22 @@ class PaidVitObjective:
     def _extra_views(self, batch: PoseBatch) -> tuple[PoseView | None, PoseView | None, int]:
         B = batch.plain.image.shape[0]
         k = min(B, math.ceil(self.cfg.consistency_fraction * B))
-        strong = batch.strong if self._on("ppc") and batch.strong is not None else None
+        weak = batch.weak if self._on("ppc") and batch.weak is not None else None
         rotated = batch.rotated if self._on("se2") and batch.rotated is not None else None
-        return strong, rotated, k
+        return weak, rotated, k
+
+    @torch.no_grad()
+    def _teacher(self, model: nn.Module, weak: PoseView, k: int) -> tuple[Tensor, Tensor]:
+        """The weak view's recovered pose on its first ``k`` samples (no graph)."""
+        out = model(weak.image[:k], with_mask=False, with_aux=False)
+        return self._recover(out.pose, weak, k)
 
     def __call__(self, model: nn.Module, batch: PoseBatch) -> LossOutput:
         plain = batch.plain
         B = plain.image.shape[0]
-        strong, rotated, k = self._extra_views(batch)
-        images = [plain.image] + [v.image[:k] for v in (strong, rotated) if v is not None]
+        weak, rotated, k = self._extra_views(batch)
+        teacher = None if weak is None else self._teacher(model, weak, k)
+        images = [plain.image] + ([rotated.image[:k]] if rotated is not None else [])
         out_all: PaidVitOutput = model(
             torch.cat(images) if len(images) > 1 else plain.image,
             with_mask=self._on("mask"),
@@ -106,13 +116,10 @@ class PaidVitObjective:
         R, t = self._recover(out.pose, plain, B)
         terms = self._plain_terms(out, plain, R, t)
         camera = (plain.K[:k], plain.dist[:k], plain.crop[:k])  # the plain view's, first k
-        start = B
-        if strong is not None:
-            R_s, t_s = self._recover(out_all.pose[start : start + k], strong, k)
-            terms["ppc"] = ppc_loss(R_s, t_s, R[:k], t[:k], *camera, self.cfg.kpt_beta)
-            start += k
+        if teacher is not None:
+            terms["ppc"] = ppc_loss(R[:k], t[:k], *teacher, *camera, self.cfg.kpt_beta)
         if rotated is not None:
-            R_r, t_r = self._recover(out_all.pose[start : start + k], rotated, k)
+            R_r, t_r = self._recover(out_all.pose[B : B + k], rotated, k)
             if batch.theta_rad is None:
                 raise ValueError("a batch with a rotated view needs theta_rad")
             theta = batch.theta_rad[:k]

@@ -1,4 +1,4 @@
-"""L_ppc: projected pose consistency between the weak and the strong photometric view.
+"""L_ppc: projected pose consistency between a fully augmented view and its weak teacher.
 
 Conventions: docs/conventions.md §7.
 """
@@ -11,16 +11,17 @@ from .keypoints import keypoint_disagreement, project_keypoints
 
 
 def ppc_loss(
-    R_strong: Tensor, t_strong: Tensor, R_weak: Tensor, t_weak: Tensor,
+    R_student: Tensor, t_student: Tensor, R_weak: Tensor, t_weak: Tensor,
     K: Tensor, dist: Tensor | None, crop: Tensor, beta: float,
 ) -> Tensor:  # fmt: skip
-    """Keypoint disagreement of the strong view's pose with the weak view's (the teacher).
+    """Keypoint disagreement of the fully augmented (student) view's pose with the weak
+    view's (the teacher).
 
     Both poses ``R (B, 3, 3)``, ``t (B, 3)`` belong to the same geometric crop
     (``K (B, 3, 3)``, ``dist (B, 5)``, ``crop (B, 3)``); the 11 Tango keypoints are
     projected with each and their difference, divided by the crop side, is penalised by
     a Smooth-L1 (``beta`` in crop sides). The weak view is a stop-gradient teacher.
     """
-    uv_strong = project_keypoints(R_strong, t_strong, K, dist)
+    uv_student = project_keypoints(R_student, t_student, K, dist)
     uv_weak = project_keypoints(R_weak, t_weak, K, dist)
-    return keypoint_disagreement(uv_strong, uv_weak, crop[:, 2], beta)
+    return keypoint_disagreement(uv_student, uv_weak, crop[:, 2], beta)

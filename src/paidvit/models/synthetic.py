@@ -3,7 +3,7 @@
 For smoke tests and benchmarks of the model and the objective without any dataset:
 random poses in front of the SPEED+ camera, crops around the projected Tango keypoints,
 targets from :func:`paidvit.geometry.encode_pose` (so every (crop, target) pair is
-exact), images, masks and illumination targets of random noise. The strong view shares
+exact), images, masks and illumination targets of random noise. The weak view shares
 the plain view's crop and labels; the rotated view carries ``Rz(θ)``-rotated labels.
 """
 
@@ -71,29 +71,29 @@ def synthetic_batch(
     mask_size: int,
     num_illum: int,
     seed: int = 0,
-    strong: bool = True,
+    weak: bool = True,
     rotated: bool = True,
     rotation_target: RotationTarget = "apparent",
     depth_ref_m: float = 1.0,
 ) -> PoseBatch:
-    """A :class:`PoseBatch` of ``B`` samples: the plain view, and optionally the strong
+    """A :class:`PoseBatch` of ``B`` samples: the plain view, and optionally the weak
     view (same crop and labels, other pixels) and the view rotated by θ ~ U(−1, 1) rad."""
     g = torch.Generator().manual_seed(seed)
     kw = dict(img_size=img_size, mask_size=mask_size, num_illum=num_illum, generator=g,
               rotation_target=rotation_target, depth_ref_m=depth_ref_m)  # fmt: skip
     R, t = random_pose(B, g)
     plain = synthetic_view(R, t, **kw)
-    strong_view = rotated_view = theta = None
-    if strong:
-        strong_view = synthetic_view(R, t, **kw)
-        strong_view.crop, strong_view.U, strong_view.r6d = plain.crop, plain.U, plain.r6d
-        strong_view.mask = plain.mask
+    weak_view = rotated_view = theta = None
+    if weak:
+        weak_view = synthetic_view(R, t, **kw)
+        weak_view.crop, weak_view.U, weak_view.r6d = plain.crop, plain.U, plain.r6d
+        weak_view.mask = plain.mask
     if rotated:
         theta = 2.0 * torch.rand(B, generator=g, dtype=torch.float64) - 1.0
         rotated_view = synthetic_view(*se2_rotate_pose(R, t, theta), **kw)
     return PoseBatch(
         plain=plain,
-        strong=strong_view,
+        weak=weak_view,
         rotated=rotated_view,
         theta_rad=None if theta is None else theta.float(),
         index=torch.arange(B),
