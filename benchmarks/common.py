@@ -265,10 +265,14 @@ SETTINGS: dict[str, Setting] = {
 
 def stage_config(setting: Setting, stage: str = "g3", *extra: str):
     """The :class:`paidvit.config.Config` of ``configs/<stage>.yaml`` (``g0`` … ``g3``,
-    ``t1_raw_z``, …) at this setting, with ``extra`` ``key=value`` overrides last."""
+    ``t1_raw_z``, …) at this setting, with ``extra`` ``key=value`` overrides last.
+
+    The backbone starts from random weights (speed does not depend on them, and a
+    benchmark never downloads)."""
     from paidvit.config import load_config
 
-    return load_config(CONFIGS / f"{stage}.yaml", [*setting.overrides, *extra])
+    overrides = [*setting.overrides, "model.backbone.pretrained=false", *extra]
+    return load_config(CONFIGS / f"{stage}.yaml", overrides)
 
 
 def build_stage_model(setting: Setting, stage: str = "g3", *extra: str, seed: int = 0):

@@ -2,10 +2,11 @@
 # every loss term on, default weights) on a hybrid ViT-Ti whose ResNet stem gives the
 # convolutional bias that learns fastest from scratch at this budget, on 96-px crops.
 # Found by measurement on 2 CPU cores: docs/demo.md lists every experiment. The demo
-# sets train.max_steps and train.epochs itself (800 steps of 16 images).
+# sets train.max_steps and train.epochs itself (800 steps of 16 images). Random init: the
+# demo shows what the method learns from scratch, offline.
 _base_: g3.yaml
 model:
-  backbone: {name: vit_tiny_r_s16_p8_224, img_size: 96, drop_path_rate: 0.0}
+  backbone: {name: vit_tiny_r_s16_p8_224, pretrained: false, img_size: 96, drop_path_rate: 0.0}
   pose_head: {hidden_dim: 256, blocks: 1}
   mask_channels: 64
 train:

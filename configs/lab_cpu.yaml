@@ -1,6 +1,7 @@
 # The synthetic lab on a CPU (`make lab` / `paidvit lab` without a GPU): the CPU demo's
 # model and objective (G3) at 128 px on full-SO(3) data for hours; `paidvit lab` sets
 # train.max_steps/epochs from the budget. A checkpoint every 200 steps (~3 min on 2 cores).
+# Random init (demo_cpu.yaml's backbone).
 _base_: demo_cpu.yaml
 model:
   backbone: {img_size: 128}

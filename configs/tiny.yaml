@@ -1,8 +1,9 @@
 # Tiny CPU config: the full PAID-ViT (G3) on a small ViT at 64x64 input, for tests and
 # smoke runs on a laptop. Override the stage with e.g. --set loss.ppc=0.
+# Random init (no download: tests and CPU runs stay offline).
 _base_: g3.yaml
 model:
-  backbone: {name: vit_tiny_patch16_224, img_size: 64, drop_path_rate: 0.0}
+  backbone: {name: vit_tiny_patch16_224, pretrained: false, img_size: 64, drop_path_rate: 0.0}
   pose_head: {hidden_dim: 128, blocks: 1}
 train:
   epochs: 2

@@ -9,7 +9,7 @@ import torch
 
 from paidvit.config import config_to_dict, load_config
 from paidvit.data import ILLUM_TARGET_NAMES
-from paidvit.models import build_model
+from paidvit.models import build_model, without_pretrained_weights
 from paidvit.train.checkpoint import TrainProgress, atomic_save, make_checkpoint
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -39,8 +39,9 @@ def write_random_checkpoint(
     """
     cfg = load_config(CONFIGS / Path(config).name, list(overrides))
     torch.manual_seed(seed)
-    model = build_model(cfg.model, len(ILLUM_TARGET_NAMES))
-    ema = build_model(cfg.model, len(ILLUM_TARGET_NAMES)) if with_ema else None
+    model_cfg = without_pretrained_weights(cfg.model)  # random init; the stored config as is
+    model = build_model(model_cfg, len(ILLUM_TARGET_NAMES))
+    ema = build_model(model_cfg, len(ILLUM_TARGET_NAMES)) if with_ema else None
     if mask_logit_bias is not None:
         with torch.no_grad():
             model.mask_head.out.weight.zero_()

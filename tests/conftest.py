@@ -9,8 +9,25 @@ from pathlib import Path
 # cores are shared (a DDP test's two ranks, a loader worker beside the main process).
 # Set before torch is first imported, so libgomp reads it; an explicit setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# No test may touch the network: a model built from a paper config (pretrained ImageNet
+# weights) without model.backbone.pretrained=false or a local weights file fails at once
+# with paidvit's one-line offline message instead of waiting on the hub. Inherited by the
+# subprocesses the CLI tests start.
+os.environ["HF_HUB_OFFLINE"] = "1"
 
 import pytest  # noqa: E402  (after the environment above)
+
+
+@pytest.fixture
+def empty_hub_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """An empty Hugging Face cache for this process (a test never sees the user's)."""
+    from huggingface_hub import constants
+
+    cache = tmp_path / "hub-cache"
+    cache.mkdir()
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(cache))
+    return cache
+
 
 SPEEDPLUS_MINI_SIZE = (320, 200)
 SPEEDPLUS_MINI_COUNTS = {"n_train": 12, "n_val": 6, "n_lightbox": 6, "n_sunlamp": 6}

@@ -20,7 +20,10 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def _show(args: argparse.Namespace) -> int:
-    print(config_to_yaml(load_config(args.config, args.overrides)), end="")
+    from .models.pretrained import describe_init
+
+    cfg = load_config(args.config, args.overrides)
+    print(f"# {describe_init(cfg.model.backbone)}\n{config_to_yaml(cfg)}", end="")
     return 0
 
 

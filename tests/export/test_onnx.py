@@ -130,7 +130,11 @@ def test_model_without_nll_has_two_outputs(tmp_path):
 
     cfg = load_config(
         CONFIGS / "g0.yaml",
-        ["model.backbone.name=vit_tiny_patch16_224", "model.backbone.img_size=32"],
+        [
+            "model.backbone.name=vit_tiny_patch16_224",
+            "model.backbone.pretrained=false",
+            "model.backbone.img_size=32",
+        ],
     )
     model = build_model(cfg.model).eval()
     path = export_onnx(model, tmp_path / "g0.onnx")

@@ -10,6 +10,7 @@ __all__ = ["CONFIGS", "write_checkpoint"]
 
 TINY = (
     "model.backbone.name=vit_tiny_patch16_224",
+    "model.backbone.pretrained=false",
     "model.backbone.img_size=64",
     "model.pose_head.hidden_dim=64",
 )

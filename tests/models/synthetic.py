@@ -8,6 +8,7 @@ from paidvit.models.synthetic import synthetic_batch
 
 TINY_OVERRIDES = (
     "model.backbone.name=vit_tiny_patch16_224",
+    "model.backbone.pretrained=false",
     "model.backbone.img_size=32",
     "model.backbone.drop_path_rate=0.0",
     "model.pose_head.hidden_dim=32",

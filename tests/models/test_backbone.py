@@ -1,15 +1,22 @@
-"""The timm backbone wrapper: token split, hybrid and register models, weights, errors."""
+"""The timm backbone wrapper: token split, hybrid and register models, weights, errors.
+
+No test touches the network: hub access is replaced by failures or a local cache.
+"""
 
 from __future__ import annotations
 
+import time
+
+import huggingface_hub
 import pytest
 import timm
 import torch
+from huggingface_hub import constants as hf_constants
 from safetensors.torch import save_file
 
-from paidvit.config import BackboneConfig
+from paidvit.config import BackboneConfig, load_config
 from paidvit.errors import UserError
-from paidvit.models import VitBackbone, backbone_mean_std
+from paidvit.models import VitBackbone, backbone_mean_std, describe_init, pretrained, weights_tag
 
 
 def _cfg(name: str = "vit_tiny_patch16_224", img_size: int = 32, **kw) -> BackboneConfig:
@@ -79,16 +86,94 @@ def test_missing_or_incompatible_weights_are_user_errors(tmp_path):
         VitBackbone(_cfg(weights=str(tmp_path / "missing.pth")))
     path = tmp_path / "small.pth"
     torch.save(timm.create_model("vit_small_patch16_224", img_size=32).state_dict(), path)
-    with pytest.raises(
-        UserError, match="cannot load vit_tiny_patch16_224 weights from .*small.pth"
-    ):
+    with pytest.raises(UserError) as info:  # a ViT-S file for a ViT-Ti: one line, the cause
         VitBackbone(_cfg(weights=str(path)))
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith("model.backbone: cannot load vit_tiny_patch16_224 weights from")
+    assert "size mismatch for" in message and "model.backbone.pretrained=false" in message
 
 
-def test_unreachable_hub_is_a_user_error(monkeypatch):
-    def offline(*args, **kwargs):
-        raise OSError("We couldn't connect to 'https://huggingface.co'")
+def _online(monkeypatch, connect) -> list:
+    """Leave the suite's offline mode; ``connect`` replaces the socket connection; the
+    returned list records every download attempt (there must be none)."""
+    monkeypatch.setenv("HF_HUB_OFFLINE", "0")
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    monkeypatch.setattr(pretrained.socket, "create_connection", connect)
+    downloads: list = []
+    monkeypatch.setattr(huggingface_hub, "hf_hub_download", lambda *a, **k: downloads.append(a))
+    return downloads
 
-    monkeypatch.setattr(timm, "create_model", offline)
-    with pytest.raises(UserError, match="timm hub.*model.backbone.weights"):
+
+def _assert_offline_message(message: str) -> None:
+    assert "\n" not in message
+    assert message.startswith(
+        "model.backbone: cannot download the pretrained weights of "
+        "vit_tiny_patch16_224.augreg_in21k_ft_in1k from the timm hub"
+    )
+    assert "model.backbone.weights=PATH" in message
+    assert "model.backbone.pretrained=false" in message
+
+
+def test_offline_mode_is_one_line_at_once(empty_hub_cache):
+    start = time.perf_counter()
+    with pytest.raises(UserError) as info:  # HF_HUB_OFFLINE=1: the suite's conftest
         VitBackbone(_cfg(pretrained=True))
+    assert time.perf_counter() - start < 5.0
+    _assert_offline_message(str(info.value))
+    assert "HF_HUB_OFFLINE" in str(info.value)
+
+
+def test_unreachable_hub_fails_without_downloading(empty_hub_cache, monkeypatch):
+    def no_network(address, timeout=None):
+        raise OSError("[Errno -2] Name or service not known")
+
+    downloads = _online(monkeypatch, no_network)
+    with pytest.raises(UserError) as info:
+        VitBackbone(_cfg(pretrained=True))
+    _assert_offline_message(str(info.value))
+    assert "huggingface.co unreachable" in str(info.value) and downloads == []
+
+
+def test_a_silent_hub_is_given_up_after_the_probe_timeout(empty_hub_cache, monkeypatch):
+    def hang(address, timeout=None):
+        time.sleep(2.0)
+        raise OSError("timed out")
+
+    downloads = _online(monkeypatch, hang)
+    monkeypatch.setattr(pretrained, "HUB_PROBE_TIMEOUT_S", 0.2)
+    start = time.perf_counter()
+    with pytest.raises(UserError, match="did not answer within 0.2 s") as info:
+        VitBackbone(_cfg(pretrained=True))
+    assert time.perf_counter() - start < 1.5 and downloads == []
+    _assert_offline_message(str(info.value))
+
+
+def test_hub_weights_in_the_local_cache_load_offline(empty_hub_cache):
+    source = timm.create_model("vit_tiny_patch16_224", img_size=64, num_classes=0)
+    repo = empty_hub_cache / "models--timm--vit_tiny_patch16_224.augreg_in21k_ft_in1k"
+    snapshot = repo / "snapshots" / "0123abcd"
+    snapshot.mkdir(parents=True)
+    (repo / "refs").mkdir()
+    (repo / "refs" / "main").write_text("0123abcd")
+    save_file({k: v.contiguous() for k, v in source.state_dict().items()},
+              snapshot / "model.safetensors")  # fmt: skip
+    backbone = VitBackbone(_cfg(img_size=32, pretrained=True))  # offline (HF_HUB_OFFLINE=1)
+    torch.testing.assert_close(
+        backbone.vit.blocks[0].mlp.fc1.weight, source.blocks[0].mlp.fc1.weight
+    )
+    assert backbone.vit.pos_embed.shape == (1, 1 + 4, 192)
+
+
+def test_the_paper_configs_pin_imagenet_weights_and_their_normalisation():
+    cfg = load_config("configs/g3.yaml").model.backbone
+    assert cfg.pretrained and cfg.weights is None
+    assert cfg.name == "vit_base_patch16_224.augreg2_in21k_ft_in1k"
+    assert weights_tag(cfg.name) == cfg.name  # the tag itself, not timm's current default
+    tag_cfg = timm.get_pretrained_cfg(cfg.name)
+    assert backbone_mean_std(cfg) == (tuple(tag_cfg.mean), tuple(tag_cfg.std))
+    assert "pretrained ImageNet weights" in describe_init(cfg)
+    for name in ("tiny", "demo_cpu", "demo_gpu", "lab_cpu", "lab_gpu"):
+        other = load_config(f"configs/{name}.yaml").model.backbone
+        assert not other.pretrained and other.weights is None, name
+        assert "random init" in describe_init(other)

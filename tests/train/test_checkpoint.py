@@ -105,3 +105,16 @@ def test_rng_states_survive_a_weights_only_file(tmp_path):
     _draws()
     restore_rng_state(torch.load(path, weights_only=True))
     assert _draws() == expected
+
+
+def test_a_checkpoint_of_a_pretrained_config_loads_offline(tmp_path, empty_hub_cache):
+    from paidvit.train.checkpoint import load_model_from_checkpoint
+    from tests.checkpoints import write_random_checkpoint
+
+    tiny = ("model.backbone.name=vit_tiny_patch16_224", "model.backbone.img_size=32",
+            "model.pose_head.hidden_dim=32")  # fmt: skip
+    path = write_random_checkpoint(tmp_path / "last.pt", "g3.yaml", tiny)
+    stored = load_checkpoint(path)["config"]["model"]["backbone"]
+    assert stored["pretrained"] is True  # as a GPU run of the paper's config stores it
+    model, cfg, _ = load_model_from_checkpoint(path)  # HF_HUB_OFFLINE=1, empty cache
+    assert cfg.model.backbone.pretrained and model.img_size == 32

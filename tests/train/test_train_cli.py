@@ -41,6 +41,33 @@ def test_config_and_data_mistakes_are_one_line_errors(capsys, tmp_path, speedplu
     _one_line_error(capsys, [*base, "--data", str(speedplus_mini)], "--resume")
 
 
+def test_a_paper_config_offline_is_one_line_naming_both_ways_out(
+    capsys, tmp_path, speedplus_mini, empty_hub_cache
+):
+    configs = TINY_CONFIG.parent
+    args = ["train", "--config", str(configs / "g3.yaml"), "--data", str(speedplus_mini),
+            "--out", str(tmp_path / "run")]  # fmt: skip
+    needles = ("pretrained weights of vit_base_patch16_224.augreg2",
+               "model.backbone.weights=PATH", "model.backbone.pretrained=false")  # fmt: skip
+    line = _one_line_error(capsys, args, *needles)
+    assert "HF_HUB_OFFLINE" in line and not (tmp_path / "run").exists()
+
+
+def test_a_resumed_run_does_not_read_its_starting_weights_again(tmp_path, speedplus_mini):
+    import timm
+    from safetensors.torch import save_file
+
+    weights = tmp_path / "vit_tiny.safetensors"
+    source = timm.create_model("vit_tiny_patch16_224", img_size=32, num_classes=0)
+    save_file({k: v.contiguous() for k, v in source.state_dict().items()}, weights)
+    run = tmp_path / "run"
+    first = set_args(["train.max_steps=1", f"model.backbone.weights={weights}"])
+    assert main(train_args(speedplus_mini, run, *first)) == 0
+    weights.unlink()  # gone: a resume takes every weight from the checkpoint
+    assert main(["train", "--resume", str(run), *set_args(["train.max_steps=2"])]) == 0
+    assert load_checkpoint(run / "checkpoints" / "last.pt")["progress"]["step"] == 2
+
+
 @pytest.fixture(scope="module")
 def broken_root(speedplus_mini, tmp_path_factory):
     """speedplus_mini with one training image missing and one label entry malformed."""

@@ -6,12 +6,14 @@ Public API::
     out = model(image)                       # PaidVitOutput, same type in train and eval
     R_cam_obj, t_cam_obj = model.recover(out.pose, K, dist, crop)
     mean, std = backbone_mean_std(cfg.model.backbone)   # no download, no build
+    path = resolve_weights(cfg.model.backbone)          # the starting weights (None: random)
 """
 
 from .backbone import VitBackbone, backbone_mean_std, count_parameters
 from .heads import POSE_DIM, IllumHead, MaskHead, PoseHead
 from .idtd import PAUP, StochasticPatchMasking, TokenStreams
 from .paidvit import PaidViT, PaidVitOutput, build_model, check_model_config, output_to_pose
+from .pretrained import describe_init, resolve_weights, weights_tag, without_pretrained_weights
 
 __all__ = [
     "PAUP",
@@ -28,5 +30,9 @@ __all__ = [
     "build_model",
     "check_model_config",
     "count_parameters",
+    "describe_init",
     "output_to_pose",
+    "resolve_weights",
+    "weights_tag",
+    "without_pretrained_weights",
 ]

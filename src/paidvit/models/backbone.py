@@ -3,21 +3,23 @@
 A thin wrapper over any timm Vision Transformer with a class token, plain or hybrid
 (a CNN stem feeding the ViT blocks, e.g. ``vit_tiny_r_s16_p8_224``). Register tokens are
 supported: the CLS token is the first prefix token and the others are dropped.
-Weights come from timm's hub (``pretrained``) or from a local ``.safetensors``/``.pth``
-file (``weights``, for offline clusters); timm's own checkpoint filter resamples the
-position embedding when ``img_size`` differs from the checkpoint's.
+Weights come from :func:`~paidvit.models.pretrained.resolve_weights`: a local
+``.safetensors``/``.pth`` file (``weights``), timm's pretrained weights of the tagged name
+(``pretrained``: the hub cache, or one download; never a wait on an unreachable hub),
+or none (random init); timm's own checkpoint filter resamples the position embedding
+when ``img_size`` differs from the checkpoint's.
 """
 
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import torch
 from torch import Tensor, nn
 
 from ..config import BackboneConfig
 from ..errors import UserError
+from .pretrained import resolve_weights
 
 logger = logging.getLogger(__name__)
 
@@ -35,34 +37,37 @@ def backbone_mean_std(cfg: BackboneConfig) -> tuple[tuple[float, ...], tuple[flo
     return tuple(pretrained_cfg.mean), tuple(pretrained_cfg.std)
 
 
+def _load_problem(exc: Exception) -> str:
+    """The telling line of a failed state-dict load (timm's first line is only a heading)."""
+    lines = [line.strip() for line in str(exc).strip().splitlines() if line.strip()]
+    for line in lines:
+        if line.startswith(("size mismatch", "Missing key", "Unexpected key")):
+            return line.rstrip(".")
+    return lines[0] if lines else type(exc).__name__
+
+
 def _create_timm_model(cfg: BackboneConfig) -> nn.Module:
-    """``timm.create_model`` with the hub/local-file choice and errors as :class:`UserError`."""
+    """``timm.create_model`` from the weights :func:`resolve_weights` picks; errors as one line."""
     import timm
 
     if not timm.is_model(cfg.name):
         raise UserError(f"config key 'model.backbone.name': unknown timm model {cfg.name!r}")
+    path = resolve_weights(cfg)
     kwargs = dict(img_size=cfg.img_size, num_classes=0, drop_path_rate=cfg.drop_path_rate)
-    if cfg.weights is not None:
-        path = Path(cfg.weights).expanduser()
-        if not path.is_file():
-            raise UserError(f"config key 'model.backbone.weights': file not found: {path}")
+    if path is not None:  # timm's own filter resamples the position embedding to img_size
         kwargs.update(pretrained=True, pretrained_cfg_overlay=dict(file=str(path)))
-        source = str(path)
-    else:
-        kwargs.update(pretrained=cfg.pretrained)
-        source = "the timm hub"
     try:
         model = timm.create_model(cfg.name, **kwargs)
     except (RuntimeError, KeyError, ValueError, OSError) as exc:
-        if not kwargs["pretrained"]:
+        if path is None:
             raise
-        first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        hint = "" if cfg.weights else "; set model.backbone.weights to a local file when offline"
         raise UserError(
-            f"model.backbone: cannot load {cfg.name} weights from {source}: {first_line}{hint}"
+            f"model.backbone: cannot load {cfg.name} weights from {path}: {_load_problem(exc)} "
+            "(a timm state dict of this architecture is needed; model.backbone.weights=PATH, "
+            "or model.backbone.pretrained=false for random init)"
         ) from None
-    if kwargs["pretrained"]:
-        logger.info("loaded %s weights from %s", cfg.name, source)
+    if path is not None:
+        logger.info("loaded %s weights from %s", cfg.name, path)
     return model
 
 

@@ -200,11 +200,12 @@ def load_model_from_checkpoint(
         ``paidvit_version``, ``git_sha``, ``num_illum_targets`` and ``weights``
         (``"ema"`` or ``"model"``).
     """
-    from ..models import build_model
+    from ..models import build_model, without_pretrained_weights
 
     ckpt = load_checkpoint(path)
     cfg = config_from_dict(ckpt["config"])
-    model = build_model(cfg.model, ckpt["num_illum_targets"])
+    # the checkpoint holds every weight: no pretrained file is read or downloaded
+    model = build_model(without_pretrained_weights(cfg.model), ckpt["num_illum_targets"])
     weights = "ema" if use_ema and ckpt.get("ema") is not None else "model"
     model.load_state_dict(ckpt[weights])
     model.to(device).eval()

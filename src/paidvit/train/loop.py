@@ -15,10 +15,10 @@ from typing import Any
 
 import torch
 
-from ..config import Config, config_to_yaml
+from ..config import Config, ModelConfig, config_to_yaml
 from ..data import ILLUM_TARGET_NAMES
 from ..errors import UserError
-from ..models import build_model, count_parameters
+from ..models import build_model, count_parameters, resolve_weights, without_pretrained_weights
 from .checkpoint import TrainProgress, git_sha, load_checkpoint
 from .data_setup import build_train_data
 from .distributed import DistEnv, broadcast_object, init_distributed, teardown
@@ -53,11 +53,30 @@ def _restore_rng(env: DistEnv, ckpt: dict[str, Any], seed: int) -> None:
     seed_everything(seed + 1000 * env.rank + ckpt["progress"]["step"])
 
 
+def _model_config(cfg: Config, env: DistEnv, resume: bool) -> ModelConfig:
+    """What to build: on a resume a random-init backbone (the checkpoint has the weights);
+    otherwise the config's, its pretrained weights fetched on rank 0 first (every rank
+    then finds them in the cache), or the one-line offline error on every rank."""
+    if resume:
+        return without_pretrained_weights(cfg.model)
+    problem = None
+    if env.is_main:
+        try:
+            resolve_weights(cfg.model.backbone)
+        except UserError as exc:
+            problem = str(exc)
+    problem = broadcast_object(env, problem)
+    if problem:
+        raise UserError(problem)
+    return cfg.model
+
+
 def _build_trainer(
-    cfg: Config, env: DistEnv, run: RunDir, sha: str | None, progress: bool
+    cfg: Config, env: DistEnv, run: RunDir, sha: str | None, progress: bool, resume: bool
 ) -> Trainer:
+    model_cfg = _model_config(cfg, env, resume)
     seed_everything(cfg.train.seed)  # identical initial weights on every rank
-    model = build_model(cfg.model, len(ILLUM_TARGET_NAMES)).to(env.device)
+    model = build_model(model_cfg, len(ILLUM_TARGET_NAMES)).to(env.device)
     if env.is_main:
         logger.info(
             "model %s: %.2f M trainable parameters on %s (world size %d)",
@@ -115,7 +134,7 @@ def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool, progress: bool)
     set_deterministic(cfg.train.deterministic)
     ckpt = load_checkpoint(run.last) if resume else None
     sha = git_sha() if env.is_main else None
-    trainer = _build_trainer(cfg, env, run, sha, progress)
+    trainer = _build_trainer(cfg, env, run, sha, progress, resume=ckpt is not None)
     resumed_at = None if ckpt is None else ckpt["progress"]["step"]
     if env.is_main:
         write_run_info(run, config_to_yaml(cfg), env.world_size, sha, resumed_at)
