@@ -4,34 +4,51 @@ The schema is a tree of dataclasses (the defaults below are the full PAID-ViT, G
 ``configs/*.yaml`` files are short diffs on it. A file may name a parent with
 ``_base_: other.yaml`` (relative to itself). Merging and type checking are OmegaConf's
 structured configs: an unknown key or a value of the wrong type fails with one line
-naming the dotted key. Each component receives its own sub-config, never the root.
+naming the dotted key. Each field declares its valid values beside its default
+(:mod:`paidvit.config_bounds`); they are checked whenever a config is loaded or rebuilt
+from a checkpoint. Each component receives its own sub-config, never the root.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 from omegaconf import OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import InterpolationResolutionError, OmegaConfBaseException
 
+from .config_bounds import (
+    Interval,
+    choice,
+    each_of,
+    field_problems,
+    inner,
+    order_problems,
+    ranged,
+    text,
+)
+from .constants import DOMAINS, SPLIT_ALIASES
 from .errors import UserError
+
+SPLIT_NAMES: tuple[str, ...] = (*DOMAINS, *SPLIT_ALIASES)
+"""What ``data.*_split`` and ``eval.domains`` accept (canonical names and aliases)."""
 
 # --- model -------------------------------------------------------------------------
 
 
 @dataclass
 class BackboneConfig:
-    name: str = "vit_base_patch16_224"
+    name: str = text("vit_base_patch16_224")
     """Any timm ViT with a CLS token (``num_prefix_tokens >= 1``)."""
     pretrained: bool = False
     """Load timm's pretrained weights from the Hugging Face hub (needs the network)."""
-    weights: str | None = None
+    weights: str | None = text(None)
     """A local weights file (.safetensors or .pth) for offline machines; wins over the hub."""
-    img_size: int = 224
-    drop_path_rate: float = 0.1
+    img_size: int = ranged(224, ge=8, le=4096)
+    """Input side, pixels (a multiple of the patch size)."""
+    drop_path_rate: float = ranged(0.1, ge=0.0, lt=1.0)
     grad_checkpointing: bool = False
 
 
@@ -39,17 +56,17 @@ class BackboneConfig:
 class SPMConfig:
     """Stochastic patch masking: Bernoulli(p) patches get ``+beta`` on log σ² (training only)."""
 
-    p: float = 0.15
+    p: float = ranged(0.15, ge=0.0, le=1.0)
     """Fraction of patches masked per image; 0 turns SPM off (needed when model.paup is off)."""
-    beta: float = 4.0
+    beta: float = ranged(4.0, ge=0.0)
     """log σ² offset: a masked patch's PAUP weight is multiplied by exp(−β/2) ≈ 0.14."""
 
 
 @dataclass
 class PoseHeadConfig:
-    hidden_dim: int = 512
-    blocks: int = 2
-    dropout: float = 0.0
+    hidden_dim: int = ranged(512, ge=1)
+    blocks: int = ranged(2, ge=0)
+    dropout: float = ranged(0.0, ge=0.0, lt=1.0)
 
 
 @dataclass
@@ -57,22 +74,22 @@ class ModelConfig:
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     idtd: bool = True
     """Split tokens into structure and illumination streams (MLP_s, MLP_l)."""
-    idtd_hidden_ratio: float = 1.0
+    idtd_hidden_ratio: float = ranged(1.0, gt=0.0)
     paup: bool = True
     """Uncertainty-corrected attention pooling of the structure patches."""
     spm: SPMConfig = field(default_factory=SPMConfig)
-    token_source: str = "T0-s"
+    token_source: str = choice("T0-s", ("T0-s", "T1-raw-z", "T3-s+l"))
     """Pose descriptor: ``T0-s`` structure stream, ``T1-raw-z`` raw tokens, ``T3-s+l`` mixed."""
     pose_head: PoseHeadConfig = field(default_factory=PoseHeadConfig)
     nll: bool = True
     """Heteroscedastic regression: the pose head also predicts 9 log-variances."""
     mask_head: bool = True
-    mask_channels: int = 128
+    mask_channels: int = ranged(128, ge=2)
     """Channels of the mask head's first conv block (the second has half)."""
     illum_head: bool = True
-    rotation_target: str = "apparent"
+    rotation_target: str = choice("apparent", ("apparent", "camera"))
     """``apparent`` (allocentric, docs/conventions.md §5) or ``camera`` (egocentric)."""
-    depth_ref_m: float = 1.0
+    depth_ref_m: float = ranged(1.0, gt=0.0)
     """D_ref of the crop-scaled depth reference Z_ref = f̄·D_ref/s (docs/conventions.md §5)."""
 
 
@@ -83,21 +100,29 @@ class ModelConfig:
 class TransformConfig:
     """One photometric transform: applied with probability ``p``, strength in [low, high]."""
 
-    p: float = 0.0
-    low: float = 0.0
-    high: float = 0.0
+    ORDERED: ClassVar = (("low", "high"),)
+
+    p: float = ranged(0.0, ge=0.0, le=1.0)
+    low: float = ranged(0.0)
+    high: float = ranged(0.0)
+    """The strength ranges of each transform are declared in AugmentConfig."""
 
 
 @dataclass
 class FPMConfig:
     """Fourier amplitude mixing: low-frequency amplitude mixed with another image's."""
 
-    p: float = 0.5
-    lambda_max: float = 1.0
-    window: float = 0.1
+    p: float = ranged(0.5, ge=0.0, le=1.0)
+    lambda_max: float = ranged(1.0, ge=0.0, le=1.0)
+    window: float = ranged(0.1, ge=0.0, le=0.5)
     """Half-width of the mixed low-frequency square, as a fraction of the spectrum size."""
-    extra_dir: str | None = None
+    extra_dir: str | None = text(None)
     """Optional folder of unlabeled images (e.g. lightbox/sunlamp) to take amplitudes from."""
+
+
+def _transform(p: float, low: float, high: float, strength: Interval) -> Any:
+    """A :class:`TransformConfig` field whose ``low`` and ``high`` lie in ``strength``."""
+    return inner(lambda: TransformConfig(p, low, high), low=strength, high=strength)
 
 
 @dataclass
@@ -105,46 +130,48 @@ class AugmentConfig:
     """Photometric augmentation of training crops (see paidvit.data.photometric)."""
 
     enabled: bool = True
-    brightness: TransformConfig = field(default_factory=lambda: TransformConfig(0.5, -0.25, 0.25))
-    contrast: TransformConfig = field(default_factory=lambda: TransformConfig(0.5, 0.6, 1.4))
-    gamma: TransformConfig = field(default_factory=lambda: TransformConfig(0.3, 0.6, 1.6))
-    gauss_noise: TransformConfig = field(default_factory=lambda: TransformConfig(0.3, 0.0, 0.06))
-    iso_noise: TransformConfig = field(default_factory=lambda: TransformConfig(0.2, 0.0, 0.5))
-    blur: TransformConfig = field(default_factory=lambda: TransformConfig(0.2, 0.3, 2.0))
-    motion_blur: TransformConfig = field(default_factory=lambda: TransformConfig(0.1, 3.0, 9.0))
-    flare: TransformConfig = field(default_factory=lambda: TransformConfig(0.2, 0.2, 1.0))
-    erase: TransformConfig = field(default_factory=lambda: TransformConfig(0.2, 0.02, 0.15))
-    jpeg: TransformConfig = field(default_factory=lambda: TransformConfig(0.3, 30.0, 95.0))
+    brightness: TransformConfig = _transform(0.5, -0.25, 0.25, Interval(-1.0, 1.0))
+    contrast: TransformConfig = _transform(0.5, 0.6, 1.4, Interval(0.0, low_open=True))
+    gamma: TransformConfig = _transform(0.3, 0.6, 1.6, Interval(0.0, low_open=True))
+    gauss_noise: TransformConfig = _transform(0.3, 0.0, 0.06, Interval(0.0))
+    iso_noise: TransformConfig = _transform(0.2, 0.0, 0.5, Interval(0.0))
+    blur: TransformConfig = _transform(0.2, 0.3, 2.0, Interval(0.0, 50.0))
+    motion_blur: TransformConfig = _transform(0.1, 3.0, 9.0, Interval(0.0, 255.0))
+    flare: TransformConfig = _transform(0.2, 0.2, 1.0, Interval(0.0))
+    erase: TransformConfig = _transform(0.2, 0.02, 0.15, Interval(0.0, 1.0))
+    jpeg: TransformConfig = _transform(0.3, 30.0, 95.0, Interval(0.0, 100.0))
     fpm: FPMConfig = field(default_factory=FPMConfig)
-    weak_scale: float = 0.5
+    weak_scale: float = ranged(0.5, ge=0.0, le=1.0)
     """Weak view (paired views): probabilities × this, ranges pulled towards identity by it."""
 
 
 @dataclass
 class DataConfig:
-    root: str | None = None
-    train_split: str = "synthetic/train"
-    val_split: str = "synthetic/validation"
-    pad: float = 1.2
+    ORDERED: ClassVar = (("train_pad_min", "train_pad_max"),)
+
+    root: str | None = text(None)
+    train_split: str = choice("synthetic/train", SPLIT_NAMES)
+    val_split: str = choice("synthetic/validation", SPLIT_NAMES)
+    pad: float = ranged(1.2, ge=1.0, le=10.0)
     """Crop side / box side at test time."""
-    train_pad_min: float = 1.1
-    train_pad_max: float = 1.5
+    train_pad_min: float = ranged(1.1, ge=1.0, le=10.0)
+    train_pad_max: float = ranged(1.5, ge=1.0, le=10.0)
     """Training scale jitter: the pad is drawn uniformly in [min, max]."""
-    jitter_shift: float = 0.1
+    jitter_shift: float = ranged(0.1, ge=0.0, le=1.0)
     """Training centre jitter: uniform ± this fraction of the box side on each axis."""
     paired_views: bool = True
     """Return a weak and a strong photometric view of one crop (needed by L_ppc)."""
     se2_view: bool = True
     """Return an in-plane rotated view with exact labels (needed by L_se2)."""
-    se2_max_deg: float = 180.0
+    se2_max_deg: float = ranged(180.0, ge=0.0, le=180.0)
     """The SE(2) view's angle is uniform in ± this many degrees."""
-    wide_crop_prob: float = 0.0
+    wide_crop_prob: float = ranged(0.0, ge=0.0, le=1.0)
     """Fraction of training crops taken around the whole image (trains mask localisation)."""
     reduced_decode: bool = True
     """Decode JPEGs at 1/2, 1/4 or 1/8 scale when every view's crop allows it."""
-    cache: str | None = None
+    cache: str | None = text(None)
     """A crop cache folder written by ``paidvit data cache`` (None: read the raw images)."""
-    num_workers: int = 4
+    num_workers: int = ranged(4, ge=0, le=256)
     """DataLoader worker processes per training process."""
     skip_bad: bool = False
     """Train without the samples ``paidvit data check`` reports (listed in the run folder)."""
@@ -157,54 +184,57 @@ class DataConfig:
 class LossConfig:
     """Weights of the terms of L (docs/conventions.md §7); a weight of 0 turns a term off."""
 
-    rot: float = 1.0
-    trans: float = 1.0
-    mid: float = 1.0
-    mask: float = 1.0
-    illum: float = 1.0
-    orth: float = 1.0
-    ppc: float = 1.0
-    se2: float = 1.0
-    trans_beta_m: float = 0.05
+    ORDERED: ClassVar = (("nll_logvar_min", "nll_logvar_max"),)
+
+    rot: float = ranged(1.0, ge=0.0)
+    trans: float = ranged(1.0, ge=0.0)
+    mid: float = ranged(1.0, ge=0.0)
+    mask: float = ranged(1.0, ge=0.0)
+    illum: float = ranged(1.0, ge=0.0)
+    orth: float = ranged(1.0, ge=0.0)
+    ppc: float = ranged(1.0, ge=0.0)
+    se2: float = ranged(1.0, ge=0.0)
+    trans_beta_m: float = ranged(0.05, ge=0.0)
     """Smooth-L1 transition of L_trans, metres."""
-    mid_beta: float = 0.05
+    mid_beta: float = ranged(0.05, ge=0.0)
     """Smooth-L1 transition of L_mid."""
-    nll_logvar_min: float = -8.0
-    nll_logvar_max: float = 8.0
+    nll_logvar_min: float = ranged(-8.0, ge=-30.0, le=30.0)
+    nll_logvar_max: float = ranged(8.0, ge=-30.0, le=30.0)
     """Clamp of the predicted log-variances in the NLL (the stabiliser)."""
-    illum_beta: float = 0.05
+    illum_beta: float = ranged(0.05, ge=0.0)
     """Smooth-L1 transition of L_illum (targets scaled to about [0, 1])."""
-    kpt_beta: float = 0.01
+    kpt_beta: float = ranged(0.01, ge=0.0)
     """Smooth-L1 transition of L_ppc and L_se2, in crop sides (0.01 ≈ 2 px at 224 input)."""
-    consistency_fraction: float = 0.5
+    consistency_fraction: float = ranged(0.5, gt=0.0, le=1.0)
     """Share of the batch (the first ⌈f·B⌉ samples) on which the strong and rotated views
     are run for L_ppc / L_se2; 1.0 uses every sample (≈3 forward passes per step)."""
 
 
 @dataclass
 class TrainConfig:
-    epochs: int = 90
-    batch_size: int = 24
+    epochs: int = ranged(90, ge=1)
+    batch_size: int = ranged(24, ge=1)
     """Images per process (per GPU)."""
-    base_lr: float = 1e-4
+    base_lr: float = ranged(1e-4, gt=0.0)
     """At global batch 32; the LR is base_lr × √(global batch / 32)."""
-    weight_decay: float = 0.05
-    warmup_epochs: float = 3.0
-    min_lr_ratio: float = 0.01
-    clip_grad_norm: float = 1.0
+    weight_decay: float = ranged(0.05, ge=0.0)
+    warmup_epochs: float = ranged(3.0, ge=0.0)
+    min_lr_ratio: float = ranged(0.01, ge=0.0, le=1.0)
+    clip_grad_norm: float = ranged(1.0, ge=0.0)
+    """Clip the gradient norm to this; 0 turns clipping off."""
     ema: bool = True
-    ema_decay: float = 0.9998
-    seed: int = 42
-    precision: str = "auto"
+    ema_decay: float = ranged(0.9998, ge=0.0, lt=1.0)
+    seed: int = ranged(42, ge=0, le=2**31 - 1)
+    precision: str = choice("auto", ("auto", "fp32", "bf16"))
     """``auto`` (bf16 on GPU, fp32 on CPU), ``fp32`` or ``bf16``."""
     compile: bool = False
-    device: str = "auto"
-    val_every_epochs: int = 1
-    ckpt_every_steps: int = 500
-    log_every_steps: int = 20
-    max_steps: int | None = None
+    device: str = text("auto", r"auto|cpu|mps|cuda(:\d+)?", "auto, cpu, mps, cuda or cuda:N")
+    val_every_epochs: int = ranged(1, ge=1)
+    ckpt_every_steps: int = ranged(500, ge=1)
+    log_every_steps: int = ranged(20, ge=1)
+    max_steps: int | None = ranged(None, ge=1)
     """Stop after this many optimizer steps (smoke runs, budgets)."""
-    max_nonfinite_in_row: int = 20
+    max_nonfinite_in_row: int = ranged(20, ge=1)
     """Stop (last good checkpoint intact) after this many non-finite steps in a row."""
     deterministic: bool = False
     """Deterministic kernels (bitwise-reproducible resume on CPU; slower on GPU)."""
@@ -214,8 +244,8 @@ class TrainConfig:
 
 @dataclass
 class EvalConfig:
-    domains: list[str] = field(default_factory=lambda: ["validation", "lightbox", "sunlamp"])
-    batch_size: int = 32
+    domains: list[str] = each_of(lambda: ["validation", "lightbox", "sunlamp"], SPLIT_NAMES)
+    batch_size: int = ranged(32, ge=1)
     use_ema: bool = True
 
 
@@ -231,18 +261,33 @@ class Config:
 
 # --- loading ------------------------------------------------------------------------
 
-_CHOICES: dict[str, tuple[str, ...]] = {
-    "model.token_source": ("T0-s", "T1-raw-z", "T3-s+l"),
-    "model.rotation_target": ("apparent", "camera"),
-    "train.precision": ("auto", "fp32", "bf16"),
-}
+MAX_BASE_DEPTH = 32
+"""Longest ``_base_`` chain a config file may have."""
+
+Layer = tuple[str, dict[str, Any]]
+"""One source of values: its name (a file, ``--set k=v``) and its nested mapping."""
 
 
-def _read_yaml_chain(path: Path, seen: tuple[Path, ...] = ()) -> list[dict[str, Any]]:
+def _base_path(path: Path, data: dict[str, Any]) -> Path | None:
+    """The parent file a config file names with ``_base_`` (relative to the file), or None."""
+    base = data.pop("_base_", None)
+    if base is None:
+        return None
+    if not isinstance(base, str) or not base.strip() or "\0" in base:
+        raise UserError(f"{path}: _base_ must name a YAML file, got {base!r}")
+    target = path.parent / base
+    if target.suffix not in (".yaml", ".yml"):
+        raise UserError(f"{path}: _base_ {base!r} is not a .yaml file")
+    return target
+
+
+def _read_yaml_chain(path: Path, seen: tuple[Path, ...] = ()) -> list[Layer]:
     """The YAML file and its ``_base_`` ancestors, root first."""
     path = path.resolve()
     if path in seen:
         raise UserError(f"{path}: _base_ cycle")
+    if len(seen) >= MAX_BASE_DEPTH:
+        raise UserError(f"{path}: _base_ chain longer than {MAX_BASE_DEPTH} files")
     if not path.is_file():
         raise UserError(f"config file not found: {path}")
     try:
@@ -251,39 +296,90 @@ def _read_yaml_chain(path: Path, seen: tuple[Path, ...] = ()) -> list[dict[str, 
         raise UserError(f"{path}: malformed YAML: {exc}".replace("\n", " ")) from None
     if not isinstance(data, dict):
         raise UserError(f"{path}: a config file must hold a mapping at the top")
-    base = data.pop("_base_", None)
-    chain = _read_yaml_chain(path.parent / base, (*seen, path)) if base else []
-    return [*chain, data]
+    base = _base_path(path, data)
+    chain = _read_yaml_chain(base, (*seen, path)) if base is not None else []
+    return [*chain, (str(path), data)]
 
 
 def _omegaconf_message(exc: OmegaConfBaseException, source: str) -> str:
     key = getattr(exc, "full_key", None) or "?"
     msg = str(exc).splitlines()[0]
+    if isinstance(exc, InterpolationResolutionError):
+        return f"{source}: config key '{key}': {msg}"
     if "Key" in type(exc).__name__ or "not in" in msg:
         return f"{source}: unknown config key '{key}'"
     return f"{source}: bad value for '{key}': {msg}"
 
 
-def _validate(cfg: Config) -> None:
-    for dotted, choices in _CHOICES.items():
-        section, name = dotted.split(".")
-        value = getattr(getattr(cfg, section), name)
-        if value not in choices:
-            raise UserError(f"config key '{dotted}' must be one of {list(choices)}, got {value!r}")
-    if cfg.loss.mask > 0 and not cfg.model.mask_head:
-        raise UserError("config key 'loss.mask' > 0 needs model.mask_head: true")
-    if cfg.loss.illum > 0 and not (cfg.model.illum_head and cfg.model.idtd):
-        raise UserError("config key 'loss.illum' > 0 needs model.illum_head and model.idtd")
-    if cfg.loss.orth > 0 and not cfg.model.idtd:
-        raise UserError("config key 'loss.orth' > 0 needs model.idtd: true")
-    if cfg.loss.ppc > 0 and not cfg.data.paired_views:
-        raise UserError("config key 'loss.ppc' > 0 needs data.paired_views: true")
-    if cfg.loss.se2 > 0 and not cfg.data.se2_view:
-        raise UserError("config key 'loss.se2' > 0 needs data.se2_view: true")
-    if not 0.0 <= cfg.model.spm.p <= 1.0:
-        raise UserError(f"config key 'model.spm.p' must be in [0, 1], got {cfg.model.spm.p}")
-    if cfg.data.train_pad_min > cfg.data.train_pad_max:
-        raise UserError("config keys 'data.train_pad_min' > 'data.train_pad_max'")
+def _sets(layer: dict[str, Any], key: str) -> bool:
+    node: Any = layer
+    for name in key.split("."):
+        if not isinstance(node, dict) or name not in node:
+            return False
+        node = node[name]
+    return True
+
+
+def _source_of(key: str, layers: list[Layer], default: str) -> str:
+    """The last layer that sets ``key`` (where a bad value came from)."""
+    return next((src for src, layer in reversed(layers) if _sets(layer, key)), default)
+
+
+def validate_config(cfg: Config, layers: list[Layer] = (), default_source: str = "config") -> None:
+    """Check every field against its declared range (:mod:`paidvit.config_bounds`), the
+    declared orderings, and the switches that need each other.
+
+    Raises :class:`UserError` naming the source (the file or ``--set`` that gave the value)
+    and the dotted key.
+    """
+    for key, problem in (*field_problems(cfg), *order_problems(cfg)):
+        raise UserError(f"{_source_of(key, list(layers), default_source)}: config key '{key}' "
+                        f"{problem}")  # fmt: skip
+    needs = (
+        (cfg.loss.mask > 0 and not cfg.model.mask_head, "loss.mask", "model.mask_head: true"),
+        (cfg.loss.illum > 0 and not (cfg.model.illum_head and cfg.model.idtd), "loss.illum",
+         "model.illum_head and model.idtd"),
+        (cfg.loss.orth > 0 and not cfg.model.idtd, "loss.orth", "model.idtd: true"),
+        (cfg.loss.ppc > 0 and not cfg.data.paired_views, "loss.ppc", "data.paired_views: true"),
+        (cfg.loss.se2 > 0 and not cfg.data.se2_view, "loss.se2", "data.se2_view: true"),
+    )  # fmt: skip
+    for broken, key, needed in needs:
+        if broken:
+            source = _source_of(key, list(layers), default_source)
+            raise UserError(f"{source}: config key '{key}' > 0 needs {needed}")
+
+
+def _build(layers: list[Layer], default_source: str) -> Config:
+    """Schema defaults ← each layer in turn, type-checked, resolved and validated."""
+    merged = OmegaConf.structured(Config)
+    for source, layer in layers:
+        try:
+            merged = OmegaConf.merge(merged, layer)
+        except OmegaConfBaseException as exc:
+            raise UserError(_omegaconf_message(exc, source)) from None
+    try:
+        cfg: Config = OmegaConf.to_object(merged)  # type: ignore[assignment]
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None) or "?"
+        raise UserError(_omegaconf_message(exc, _source_of(key, layers, default_source))) from None
+    validate_config(cfg, layers, default_source)
+    return cfg
+
+
+def _override_layer(item: str) -> Layer:
+    """``key=value`` → a nested mapping; a value that is not valid YAML stays a string."""
+    if "=" not in item:
+        raise UserError(f"--set expects key=value, got {item!r}")
+    try:
+        layer = OmegaConf.to_container(OmegaConf.from_dotlist([item]))
+    except OmegaConfBaseException as exc:
+        raise UserError(_omegaconf_message(exc, f"--set {item}")) from None
+    except yaml.YAMLError:  # e.g. a path starting with % or @
+        key, _, value = item.partition("=")
+        layer = value
+        for name in reversed(key.split(".")):
+            layer = {name: layer}
+    return f"--set {item}", layer  # type: ignore[return-value]
 
 
 def load_config(
@@ -291,26 +387,12 @@ def load_config(
 ) -> Config:
     """Load a config: schema defaults ← YAML chain ← ``key=value`` overrides.
 
-    Raises :class:`UserError` naming the file and dotted key on an unknown key, a wrong
-    type or an invalid choice.
+    Raises :class:`UserError` naming the file (or ``--set``) and dotted key on an unknown
+    key, a wrong type, a value outside its declared range or an invalid combination.
     """
-    merged = OmegaConf.structured(Config)
     layers = _read_yaml_chain(Path(path)) if path is not None else []
-    for layer in layers:
-        try:
-            merged = OmegaConf.merge(merged, layer)
-        except OmegaConfBaseException as exc:
-            raise UserError(_omegaconf_message(exc, str(path))) from None
-    for item in overrides:
-        if "=" not in item:
-            raise UserError(f"--set expects key=value, got {item!r}")
-        try:
-            merged = OmegaConf.merge(merged, OmegaConf.from_dotlist([item]))
-        except OmegaConfBaseException as exc:
-            raise UserError(_omegaconf_message(exc, f"--set {item}")) from None
-    cfg: Config = OmegaConf.to_object(merged)  # type: ignore[assignment]
-    _validate(cfg)
-    return cfg
+    layers += [_override_layer(item) for item in overrides]
+    return _build(layers, str(path) if path is not None else "config")
 
 
 def config_to_dict(cfg: Config) -> dict[str, Any]:
@@ -318,15 +400,11 @@ def config_to_dict(cfg: Config) -> dict[str, Any]:
     return OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)  # type: ignore[return-value]
 
 
-def config_from_dict(data: dict[str, Any]) -> Config:
-    """Inverse of :func:`config_to_dict` (validated like a file)."""
-    try:
-        merged = OmegaConf.merge(OmegaConf.structured(Config), data)
-    except OmegaConfBaseException as exc:
-        raise UserError(_omegaconf_message(exc, "stored config")) from None
-    cfg: Config = OmegaConf.to_object(merged)  # type: ignore[assignment]
-    _validate(cfg)
-    return cfg
+def config_from_dict(data: dict[str, Any], source: str = "stored config") -> Config:
+    """Inverse of :func:`config_to_dict` (validated like a file; ``source`` names it)."""
+    if not isinstance(data, dict):
+        raise UserError(f"{source}: the config must be a mapping")
+    return _build([(source, data)], source)
 
 
 def config_to_yaml(cfg: Config) -> str:

@@ -1,4 +1,4 @@
-"""``paidvit config show CONFIG [--set key=value ...]``."""
+"""``paidvit config show CONFIG [--set key=value ...]`` and ``paidvit config ranges``."""
 
 from __future__ import annotations
 
@@ -27,6 +27,14 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ranges(args: argparse.Namespace) -> int:
+    from .config import Config
+    from .config_bounds import range_table
+
+    print(range_table(Config), end="")
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("config", help="inspect configurations")
     sub = parser.add_subparsers(dest="config_command", metavar="ACTION")
@@ -37,3 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_set_argument(show)
     show.set_defaults(func=_show)
+    ranges = sub.add_parser(
+        "ranges", help="list every config key with its type, default and valid values"
+    )
+    ranges.set_defaults(func=_ranges)

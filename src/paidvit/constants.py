@@ -65,6 +65,8 @@ ROTATION_ERROR_THRESHOLD_DEG: float = 0.169
 # --- Domains ---------------------------------------------------------------------------
 DOMAINS: tuple[str, ...] = ("synthetic/train", "synthetic/validation", "lightbox", "sunlamp")
 HIL_DOMAINS: tuple[str, ...] = ("lightbox", "sunlamp")
+SPLIT_ALIASES: dict[str, str] = {"train": "synthetic/train", "validation": "synthetic/validation"}
+"""Short names accepted wherever a split or domain is named."""
 
 # --- Dataset validation and crops (choice), paidvit.data -------------------------------
 UNIT_QUATERNION_TOLERANCE: float = 1e-3

@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from ..constants import SPLIT_ALIASES
 from ..errors import UserError
 
 SPLITS: dict[str, tuple[str, str]] = {
@@ -32,7 +33,6 @@ SPLITS: dict[str, tuple[str, str]] = {
     "sunlamp": ("sunlamp", "test.json"),
 }
 """Split name → (domain folder, label file)."""
-SPLIT_ALIASES: dict[str, str] = {"train": "synthetic/train", "validation": "synthetic/validation"}
 
 _CAMERA_KEYS = (("cameraMatrix", "distCoeffs"), ("K", "dist_coeffs"))
 _LABEL_KEYS = (("q_vbs2tango_true", "r_Vo2To_vbs_true"), ("q_vbs2tango", "r_Vo2To_vbs"))

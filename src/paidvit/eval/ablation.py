@@ -118,7 +118,7 @@ def _reused_run(run_dir: Path, config: str, stage_cfg: Config, name: str) -> Pat
     from ..train import load_checkpoint
 
     ckpt_path = _checkpoint(run_dir, name)
-    run_cfg = config_from_dict(load_checkpoint(ckpt_path)["config"])
+    run_cfg = config_from_dict(load_checkpoint(ckpt_path)["config"], f"{ckpt_path}: stored config")
     difference = protocol_difference(run_cfg, stage_cfg)
     if difference:
         raise UserError(f"{run_dir}: not the protocol of {config}: {difference} (with --set)")

@@ -76,8 +76,6 @@ class PaidVitObjective:
         self.weights = {name: float(getattr(loss_cfg, name)) for name in TERM_NAMES}
         self.rotation_target = model_cfg.rotation_target
         self.depth_ref_m = model_cfg.depth_ref_m
-        if not 0.0 < loss_cfg.consistency_fraction <= 1.0:
-            raise ValueError("loss.consistency_fraction must be in (0, 1]")
 
     def _on(self, name: str) -> bool:
         return self.weights[name] > 0

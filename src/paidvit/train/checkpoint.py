@@ -203,7 +203,7 @@ def load_model_from_checkpoint(
     from ..models import build_model, without_pretrained_weights
 
     ckpt = load_checkpoint(path)
-    cfg = config_from_dict(ckpt["config"])
+    cfg = config_from_dict(ckpt["config"], f"{path}: stored config")
     # the checkpoint holds every weight: no pretrained file is read or downloaded
     model = build_model(without_pretrained_weights(cfg.model), ckpt["num_illum_targets"])
     weights = "ema" if use_ema and ckpt.get("ema") is not None else "model"

@@ -15,7 +15,7 @@ from typing import Any
 
 import torch
 
-from ..config import Config, ModelConfig, config_to_yaml
+from ..config import Config, ModelConfig, config_to_yaml, validate_config
 from ..data import ILLUM_TARGET_NAMES
 from ..errors import UserError
 from ..models import build_model, count_parameters, resolve_weights, without_pretrained_weights
@@ -100,6 +100,7 @@ def train(
     bad run folder or dataset, and :class:`~paidvit.train.faults.TrainingDiverged` after
     ``train.max_nonfinite_in_row`` non-finite steps in a row.
     """
+    validate_config(cfg)  # also what a caller changed after loading
     if cfg.data.root is None:
         raise UserError("no dataset: pass --data ROOT (or set data.root)")
     run = RunDir(Path(out_dir))
