@@ -32,10 +32,33 @@ def _as_batch(x: ArrayLike, width: int, name: str) -> np.ndarray:
     return a
 
 
+def stable_norm(a: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the rows of ``a`` ``(N, k)`` → ``(N,)``, without overflow or
+    underflow: each row is scaled by its largest magnitude first (‖(1e300, 1e300)‖ is
+    1.41e300, not inf; ‖(1e-300, 0)‖ is 1e-300, not 0)."""
+    scale = np.max(np.abs(a), axis=1)
+    safe = np.where(scale > 0, scale, 1.0)
+    return scale * np.linalg.norm(a / safe[:, None], axis=1)
+
+
+def unit_quaternions(q: np.ndarray, name: str) -> np.ndarray:
+    """Rows of ``q`` ``(N, 4)`` scaled to unit norm (stably, :func:`stable_norm`).
+
+    Raises ValueError naming the first row that cannot be normalised (zero or non-finite).
+    """
+    scale = np.max(np.abs(q), axis=1)
+    bad = ~(np.isfinite(scale) & (scale > 0))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"{name} row {i} cannot be normalised: {q[i].tolist()}")
+    scaled = q / scale[:, None]
+    return scaled / np.linalg.norm(scaled, axis=1, keepdims=True)
+
+
 def translation_error_m(t_pred: ArrayLike, t_gt: ArrayLike) -> np.ndarray:
     """``E_t = ‖t̂ − t‖`` in metres, ``(N,)``."""
     tp, tg = _as_batch(t_pred, 3, "t_pred"), _as_batch(t_gt, 3, "t_gt")
-    return np.linalg.norm(tp - tg, axis=1)
+    return stable_norm(tp - tg)
 
 
 def relative_translation_error(
@@ -43,17 +66,19 @@ def relative_translation_error(
 ) -> np.ndarray:
     """Official ``e_t = ‖t̂ − t‖ / ‖t‖`` ``(N,)``, zeroed below 2.173e-3 if ``apply_threshold``."""
     tg = _as_batch(t_gt, 3, "t_gt")
-    e = translation_error_m(t_pred, tg) / np.linalg.norm(tg, axis=1)
+    e = translation_error_m(t_pred, tg) / stable_norm(tg)
     if apply_threshold:
         e = np.where(e < TRANSLATION_ERROR_THRESHOLD, 0.0, e)
     return e
 
 
 def rotation_error_rad(q_pred: ArrayLike, q_gt: ArrayLike) -> np.ndarray:
-    """``2 arccos |⟨q̂, q⟩|`` in radians ``(N,)``, for (re-normalised) wxyz quaternions."""
-    qp, qg = _as_batch(q_pred, 4, "q_pred"), _as_batch(q_gt, 4, "q_gt")
-    qp = qp / np.linalg.norm(qp, axis=1, keepdims=True)
-    qg = qg / np.linalg.norm(qg, axis=1, keepdims=True)
+    """``2 arccos |⟨q̂, q⟩|`` in radians ``(N,)``, for (re-normalised) wxyz quaternions.
+
+    Raises ValueError for a quaternion that cannot be normalised (zero or non-finite).
+    """
+    qp = unit_quaternions(_as_batch(q_pred, 4, "q_pred"), "q_pred")
+    qg = unit_quaternions(_as_batch(q_gt, 4, "q_gt"), "q_gt")
     dot = np.clip(np.abs(np.sum(qp * qg, axis=1)), 0.0, 1.0)
     return 2.0 * np.arccos(dot)
 

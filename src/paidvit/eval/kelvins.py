@@ -10,14 +10,19 @@ A submission is a CSV with no header and one line per hardware-in-the-loop image
 
 :func:`read_submission` validates a file strictly against the labels of a SPEED+ root
 and reports every problem with its line number: malformed lines (wrong field count, a
-header, empty lines, text where a number belongs), unknown categories, non-finite
-numbers, a zero quaternion, duplicate rows, rows without a label (extra) and labelled
-images without a row (missing, named by label-file entry).
+header, empty lines, text where a number belongs: numbers follow the strict ASCII
+grammar of :mod:`paidvit.eval.csv_text`, so ``1_0`` or ``١`` is refused), unknown
+categories, non-finite numbers, a zero quaternion, duplicate rows, rows without a label
+(extra) and labelled images without a row (missing, named by label-file entry).
+
+:func:`write_submission` writes only lines that read back exactly: a file name the
+format cannot hold (a comma, a line break) is refused, not quoted, and a file name is
+never altered (a leading ``=`` is written as is: this file goes to the Kelvins server,
+not to a spreadsheet; ``predictions.csv`` is the human-facing file).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +32,7 @@ import numpy as np
 from ..constants import HIL_DOMAINS
 from ..data import SampleRecord, SpeedPlusRoot
 from ..errors import UserError
+from .csv_text import format_number, parse_number
 from .predictions import DomainPredictions
 
 FIELDS: tuple[str, ...] = ("category", "filename", "q1", "q2", "q3", "q4", "r1", "r2", "r3")
@@ -47,24 +53,41 @@ class SubmissionRow:
 
 
 def format_line(category: str, filename: str, q_wxyz: Iterable[float], t_m: Iterable[float]) -> str:
-    """One submission line (shortest round-trip floats, so scoring sees the exact values)."""
-    numbers = ",".join(repr(float(x)) for x in (*q_wxyz, *t_m))
-    return f"{category},{filename},{numbers}"
+    """One submission line (shortest round-trip floats, so scoring sees the exact values).
+
+    Raises ValueError when the line would not read back as exactly these values: a
+    non-finite number, a zero quaternion, or a file name the format cannot hold (a
+    comma, a line break, surrounding spaces: the Kelvins format has no quoting).
+    """
+    if filename and ("," in filename or [filename] != filename.strip().splitlines()):
+        raise ValueError(
+            f"the file name {filename!r} cannot be written in a Kelvins submission (no "
+            "quoting: commas, line breaks and surrounding spaces cannot be represented)"
+        )
+    line = f"{category},{filename},{','.join(format_number(float(x)) for x in (*q_wxyz, *t_m))}"
+    row, problem = _parse_line(line, 0)
+    if problem is not None:
+        raise ValueError(problem.removeprefix("line 0: "))
+    return line
 
 
 def write_submission(path: str | Path, predictions: Iterable[DomainPredictions]) -> Path:
     """Write the lightbox and sunlamp predictions as a Kelvins submission; returns the path.
 
     Other domains (synthetic validation) are not part of a submission and are skipped.
-    Raises :class:`UserError` when no lightbox or sunlamp predictions are given.
+    Raises :class:`UserError` when no lightbox or sunlamp predictions are given, or when
+    a row could not be read back exactly (:func:`format_line`); nothing is written then.
     """
     path = Path(path)
-    lines = [
-        format_line(p.domain, name, q, t)
-        for p in predictions
-        if p.domain in HIL_DOMAINS
-        for name, q, t in zip(p.filenames, p.q_pred, p.t_pred, strict=True)
-    ]
+    lines = []
+    for p in predictions:
+        if p.domain not in HIL_DOMAINS:
+            continue
+        for name, q, t in zip(p.filenames, p.q_pred, p.t_pred, strict=True):
+            try:
+                lines.append(format_line(p.domain, name, q, t))
+            except ValueError as exc:
+                raise UserError(f"{path}: cannot write {p.domain} image {name!r}: {exc}") from None
     if not lines:
         raise UserError(f"{path}: nothing to submit (no lightbox or sunlamp predictions)")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -92,13 +115,10 @@ def _parse_line(text: str, line: int) -> tuple[SubmissionRow | None, str | None]
     values = []
     for name, text_value in zip(FIELDS[2:], fields[2:], strict=True):
         try:
-            value = float(text_value)
-        except ValueError:
-            return None, f"line {line}: field {name} is not a number: {text_value!r}"
-        if not math.isfinite(value):
-            return None, f"line {line}: field {name} is not finite: {text_value!r}"
-        values.append(value)
-    if not any(values[:4]):
+            values.append(parse_number(text_value))
+        except ValueError as exc:
+            return None, f"line {line}: field {name} is {exc}: {text_value!r}"
+    if not any(values[:4]):  # any other finite quaternion normalises (paidvit.metrics)
         return None, f"line {line}: the quaternion q1..q4 is zero"
     q, t = tuple(values[:4]), tuple(values[4:])
     return SubmissionRow(category, filename, q, t, line), None  # type: ignore[arg-type]

@@ -11,7 +11,10 @@ hardware-in-the-loop domains (lightbox, sunlamp) and not on synthetic validation
 prediction ``qw..qz, tx..tz``, the label ``qw_gt..tz_gt``, the errors ``E_t_m, E_R_deg``
 and the official-rule ``e_t, e_q, score`` of the domain's protocol, then the optional
 column groups ``box_iou``, ``res_*`` and ``logvar_*``. Floats are written with Python's
-shortest round-trip repr, so reading the file back gives the same numbers exactly.
+shortest round-trip repr, so reading the file back gives the same numbers exactly; a
+non-finite value is refused at writing. Text cells (domain, file name) are CSV-quoted
+and neutralised against spreadsheet formulas (a leading ``'`` before ``=``, ``+``, ``-``,
+``@``; :mod:`paidvit.eval.csv_text`), which the reader removes again.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 from ..constants import HIL_DOMAINS
 from ..errors import UserError
 from ..metrics import PoseScores, speed_score
+from .csv_text import format_number, neutralise, parse_number, restore
 
 POSE_OUTPUT_NAMES: tuple[str, ...] = ("Ux", "Uy", "Uz", *(f"r6d_{i}" for i in range(6)))
 """Names of the 9 pose-head outputs ``[Ux, Uy, Uz, r6d(6)]`` (docs/conventions.md §5)."""
@@ -115,33 +119,62 @@ def _columns(pred: DomainPredictions) -> list[str]:
     return cols
 
 
+def _first_bad_cell(pred: DomainPredictions, table: np.ndarray, columns: list[str]) -> None:
+    """Raise :class:`UserError` for the first non-finite cell or zero quaternion."""
+    bad = ~np.isfinite(table)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise UserError(f"{pred.domain} image {pred.filenames[i]!r}: column {columns[j]!r} is "
+                        f"not finite ({table[i, j]}); refusing to write it")  # fmt: skip
+    for q in (pred.q_pred, pred.q_gt):
+        zero = np.flatnonzero(~np.any(q, axis=1))
+        if zero.size:
+            raise UserError(f"{pred.domain} image {pred.filenames[zero[0]]!r}: the "
+                            "quaternion is zero; refusing to write it")  # fmt: skip
+
+
 def _rows(pred: DomainPredictions) -> Iterable[list[object]]:
+    """The CSV rows of one domain (text cells neutralised, numbers checked finite)."""
+    columns = _columns(pred)[3:]
+    inputs = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
+    _first_bad_cell(pred, np.concatenate(inputs, axis=1), columns)
     s = pred.scores()
-    numeric = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
-    numeric += [a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score)]
+    numeric = [*inputs, *(a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score))]
     numeric += [
         a[:, None] if a.ndim == 1 else a
         for a in (pred.box_iou, pred.residual, pred.logvar)
         if a is not None
     ]
     table = np.concatenate(numeric, axis=1).astype(np.float64)
+    _first_bad_cell(pred, table, columns)
     for name, entry, values in zip(pred.filenames, pred.entries, table, strict=True):
-        yield [pred.domain, name, int(entry), *(repr(float(v)) for v in values)]
+        cells = [neutralise(pred.domain), neutralise(name), str(int(entry))]
+        yield [*cells, *(format_number(v) for v in values)]
 
 
 def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredictions]) -> Path:
-    """Write every domain's per-image rows to one CSV (header from the first domain)."""
+    """Write every domain's per-image rows to one CSV (header from the first domain).
+
+    Text cells are quoted as CSV needs and neutralised against spreadsheet formulas
+    (:mod:`paidvit.eval.csv_text`); a non-finite value is refused (:class:`UserError`
+    naming the image and column) before anything is written.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     predictions = list(predictions)
     columns = _columns(predictions[0]) if predictions else ["domain", "filename", "entry"]
+    rows = []
+    for pred in predictions:
+        if _columns(pred) != columns:
+            raise ValueError(f"{pred.domain}: predictions carry other optional columns")
+        try:
+            rows.extend(_rows(pred))
+        except UserError as exc:
+            raise UserError(f"{path}: {exc}") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
-        for pred in predictions:
-            if _columns(pred) != columns:
-                raise ValueError(f"{pred.domain}: predictions carry other optional columns")
-            writer.writerows(_rows(pred))
+        writer.writerows(rows)
     return path
 
 
@@ -150,10 +183,17 @@ def _float_block(rows: list[dict[str, str]], names: tuple[str, ...], path: Path)
     for i, row in enumerate(rows):
         for j, name in enumerate(names):
             try:
-                out[i, j] = float(row[name])
-            except (TypeError, ValueError):
-                raise UserError(f"{path}: row {i + 2}: column {name!r} is not a number") from None
+                out[i, j] = parse_number(row[name])
+            except (TypeError, ValueError) as exc:
+                why = exc if isinstance(exc, ValueError) else "missing"
+                raise UserError(f"{path}: row {row['_row']}: column {name!r} is {why}") from None
     return out
+
+
+def _check_quaternions(q: np.ndarray, group: list[dict[str, str]], path: Path) -> None:
+    zero = np.flatnonzero(~np.any(q, axis=1))
+    if zero.size:
+        raise UserError(f"{path}: row {group[zero[0]]['_row']}: the quaternion is zero")
 
 
 def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
@@ -167,16 +207,18 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
     with path.open(newline="") as f:
         reader = csv.DictReader(f)
         header = tuple(reader.fieldnames or ())
-        rows = list(reader)
+        rows = [{**row, "_row": str(reader.line_num)} for row in reader]
     missing = [c for c in ("domain", "filename", "entry", *_POSE_COLUMNS) if c not in header]
     if missing:
         raise UserError(f"{path}: not a paidvit predictions file (no column {missing[0]!r})")
     by_domain: dict[str, list[dict[str, str]]] = {}
     for row in rows:
-        by_domain.setdefault(row["domain"], []).append(row)
+        by_domain.setdefault(restore(row["domain"] or ""), []).append(row)
     out = []
     for domain, group in by_domain.items():
         poses = _float_block(group, _POSE_COLUMNS, path)
+        _check_quaternions(poses[:, 0:4], group, path)
+        _check_quaternions(poses[:, 7:11], group, path)
 
         def optional(names: tuple[str, ...], group=group) -> np.ndarray | None:
             return _float_block(group, names, path) if names[0] in header else None
@@ -185,7 +227,7 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
         out.append(
             DomainPredictions(
                 domain=domain,
-                filenames=[r["filename"] for r in group],
+                filenames=[restore(r["filename"] or "") for r in group],
                 entries=_float_block(group, ("entry",), path)[:, 0].astype(np.int64),
                 q_pred=poses[:, 0:4],
                 t_pred=poses[:, 4:7],
