@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .errors import UserError
+from .errors import UserError, one_line
 
 COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.config_cli",
@@ -54,7 +54,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = args.func(args)
     except UserError as exc:
-        print(f"paidvit {args.command}: error: {exc}", file=sys.stderr)
+        print(f"paidvit {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"paidvit {args.command}: interrupted", file=sys.stderr)

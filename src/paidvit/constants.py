@@ -71,6 +71,9 @@ SPLIT_ALIASES: dict[str, str] = {"train": "synthetic/train", "validation": "synt
 # --- Dataset validation and crops (choice), paidvit.data -------------------------------
 UNIT_QUATERNION_TOLERANCE: float = 1e-3
 """A label quaternion whose norm differs from 1 by more than this is reported as bad."""
+MAX_IMAGE_PIXELS: int = 8192 * 8192
+"""Largest image (W·H pixels) decoded; a header asking for more is refused before decoding
+(a 400 KB PNG can claim 4 GB). SPEED+ images are 1920×1200 = 2.3 M pixels."""
 MIN_BOX_SIDE_PX: float = 2.0
 """A target box (clipped to the image) narrower or lower than this is reported as bad."""
 MAX_FIELD_TAN: float = 1.0

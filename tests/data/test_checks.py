@@ -72,7 +72,7 @@ def _q(scale: float, value: float | None = None) -> Callable[[Path], None]:
 
 CASES = {
     "missing image": (_remove_image, 2, r"img000003.jpg: file missing"),
-    "truncated image": (_truncate_image, 2, r"unreadable image"),
+    "truncated image": (_truncate_image, 2, r"corrupt JPEG \(Premature end of JPEG file\)"),
     "garbage image": (_garbage_image, 2, r"unreadable image"),
     "non-finite quaternion": (_q(1.0, math.nan), 2, r"non-finite quaternion"),
     "non-unit quaternion": (_q(1.5), 2, r"non-unit quaternion \(norm 1\.5\)"),

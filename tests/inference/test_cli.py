@@ -65,7 +65,7 @@ def _other_version(tiny_ckpt, tmp_path):
 @pytest.mark.parametrize(
     "case, message",
     [
-        ("unreadable", "junk.jpg: cannot decode"),
+        ("unreadable", "junk.jpg: unreadable image"),
         ("missing_image", "nope.png: no such file"),
         ("missing_camera", "camera.json: file not found"),
         ("box_outside", "outside the 1920x1200 image"),

@@ -65,13 +65,13 @@ def test_bad_arrays_raise(bad):
 def test_unreadable_and_missing_files(tmp_path):
     junk = tmp_path / "junk.jpg"
     junk.write_bytes(b"this is not a jpeg")
-    with pytest.raises(UserError, match="junk.jpg: cannot decode"):
+    with pytest.raises(UserError, match="junk.jpg: unreadable image"):
         read_image(junk)
     with pytest.raises(UserError, match="not found"):
         read_image(tmp_path / "nope.png")
     empty = tmp_path / "empty.png"
     empty.write_bytes(b"")
-    with pytest.raises(UserError, match="cannot decode"):
+    with pytest.raises(UserError, match="unreadable image"):
         read_image(empty)
 
 

@@ -174,8 +174,9 @@ def check_dataset(
     Args:
         root: the folder or an opened root.
         splits: split names (aliases allowed); None = every split whose label file exists.
-        decode: fully decode images (catches truncated files) and masks (catches empty
-            ones); False reads the headers only (fast, what training does when it starts).
+        decode: fully and strictly decode images and masks (catches truncated and
+            corrupt files and empty masks, :mod:`paidvit.data.decoding`); False reads the
+            headers only (fast, what training does when it starts without --skip-bad).
         workers: threads reading files.
     Returns:
         The report; a root without a usable ``camera.json`` gives one problem for it.
@@ -225,14 +226,17 @@ def prepare_records(
     *,
     skip_bad: bool,
     run_dir: str | Path | None = None,
-    decode: bool = False,
+    decode: bool | None = None,
 ) -> list[SampleRecord]:
     """The trainer's entry point: checked records of one split.
 
     Raises :class:`~paidvit.errors.UserError` naming the first problem when the split
     has any and ``skip_bad`` is False; otherwise drops the bad samples, writes them to
-    ``run_dir`` (when given) and logs how many were skipped.
+    ``run_dir`` (when given) and logs how many were skipped. ``decode`` (default: as
+    ``skip_bad``) decodes every file strictly, so that damaged images are skipped too;
+    without it only headers are read, and a damaged image is refused when it is loaded.
     """
+    decode = skip_bad if decode is None else decode
     report = check_dataset(root, [split], decode=decode)
     if report.ok:
         return root.split(split)

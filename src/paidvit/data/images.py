@@ -2,8 +2,9 @@
 
 An :class:`ImageSource` is a decoded array together with the affine that maps
 full-image pixels onto its pixels: a full decode (identity), a reduced-scale JPEG decode
-(``cv2.IMREAD_REDUCED_GRAYSCALE_r``, pixel map ``u' = (u + 0.5)/r − 0.5``) or a crop
-cache region. :func:`warp` composes the view's full-image → input affine with the
+(libjpeg DCT scaling, as ``cv2.IMREAD_REDUCED_GRAYSCALE_r``, pixel map
+``u' = (u + 0.5)/r − 0.5``) or a crop cache region. Decoding is strict
+(:mod:`paidvit.data.decoding`). :func:`warp` composes the view's full-image → input affine with the
 source's inverse, so every view is resampled exactly once from whatever was decoded.
 """
 
@@ -15,20 +16,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from PIL import Image
 from torch import Tensor
 
-from ..errors import UserError
 from ..geometry import compose_affine, invert_affine, resize_affine
+from .decoding import decode_gray, read_header
 
 REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
-"""Decoding scale denominators OpenCV supports for JPEG (libjpeg DCT scaling)."""
-_READ_FLAGS = {
-    1: cv2.IMREAD_GRAYSCALE,
-    2: cv2.IMREAD_REDUCED_GRAYSCALE_2,
-    4: cv2.IMREAD_REDUCED_GRAYSCALE_4,
-    8: cv2.IMREAD_REDUCED_GRAYSCALE_8,
-}
+"""Decoding scale denominators of libjpeg's DCT scaling (JPEG; other formats are resized)."""
 MASK_THRESHOLD = 128
 """Mask pixels ≥ this are foreground (docs/conventions.md §3)."""
 
@@ -55,35 +49,26 @@ def reduction_for(min_crop_side_px: float, out_size: int) -> int:
 
 
 def read_gray(path: Path, reduction: int = 1) -> ImageSource:
-    """Decode a grayscale image at ``1/reduction`` scale; :class:`UserError` if unreadable."""
-    pixels = cv2.imread(str(path), _READ_FLAGS[reduction])
-    if pixels is None:
-        raise UserError(f"{path}: missing or unreadable image")
+    """Decode a grayscale image at ``1/reduction`` scale, strictly
+    (:func:`~paidvit.data.decoding.decode_gray`); :class:`UserError` if unreadable."""
+    pixels = decode_gray(path, reduction)
     scale = torch.tensor(1.0 / reduction, dtype=torch.float64)
     return ImageSource(pixels, resize_affine(scale))
 
 
 def read_mask(path: Path) -> np.ndarray:
     """A mask file as a ``(H, W)`` uint8 array of 0 and 255 (binarised at 128)."""
-    raw = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if raw is None:
-        raise UserError(f"{path}: missing or unreadable mask")
+    raw = decode_gray(path)
     return cv2.threshold(raw, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)[1]
 
 
 def image_size_from_header(path: Path, decode: bool = False) -> tuple[int, int]:
-    """``(W, H)`` of an image from its header; with ``decode`` also decode it (at 1/8 for
-    JPEG) to catch truncated or corrupt files. Raises :class:`UserError` if unreadable."""
-    try:
-        with Image.open(path) as im:
-            size = im.size
-            if decode:
-                im.draft("L", (max(1, size[0] // 8), max(1, size[1] // 8)))
-                im.load()
-    except FileNotFoundError:
-        raise UserError(f"{path}: file missing") from None
-    except (OSError, SyntaxError, ValueError) as exc:
-        raise UserError(f"{path}: unreadable image ({exc})") from None
+    """``(W, H)`` of an image from its header; with ``decode`` also decode it fully and
+    strictly (a truncated or corrupt file is an error, :mod:`paidvit.data.decoding`).
+    Raises :class:`UserError` if unreadable, damaged or too large."""
+    size = read_header(path).size
+    if decode:
+        decode_gray(path)
     return size
 
 

@@ -9,7 +9,8 @@ largest reduction that every view's crop allows (``data.reduced_decode``).
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -17,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..errors import UserError
 from ..geometry import resize_affine
 from .fpm import PARTNER_REDUCTION
 from .images import ImageSource, mask_outline, read_gray, read_mask, reduction_for
@@ -68,6 +70,18 @@ def outline_of(
     return keypoint_outline(R_cam_obj, t_cam_obj, camera)
 
 
+@contextmanager
+def _damaged_file_hint(record: SampleRecord) -> Iterator[None]:
+    """A file that fails to decode while loading: name its entry and the way around it."""
+    try:
+        yield
+    except UserError as exc:
+        raise UserError(
+            f"{exc} ({record.domain} entry {record.entry}; `paidvit data check` "
+            "lists every damaged file, --skip-bad trains without them)"
+        ) from None
+
+
 class RawSource:
     """Samples decoded from the SPEED+ files.
 
@@ -84,7 +98,8 @@ class RawSource:
         self.rotated_views = rotated_views
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
-        mask = read_mask(record.mask_path) if record.mask_path is not None else None
+        with _damaged_file_hint(record):
+            mask = read_mask(record.mask_path) if record.mask_path is not None else None
         hull = mask_outline(mask, self.rotated_views) if mask is not None else None
         outline = outline_of(hull, record, R_cam_obj, t_cam_obj, self.camera)
         mask_source = ImageSource(mask, _FULL) if mask is not None else None
@@ -99,7 +114,9 @@ class RawSource:
         r = 1
         if self.reduced_decode:
             r = reduction_for(min(float(g.crop[2]) for g in geoms), out_size)
-        return read_gray(record.image_path, r)
+        with _damaged_file_hint(record):
+            return read_gray(record.image_path, r)
 
     def partner(self, record: SampleRecord) -> np.ndarray:
-        return read_gray(record.image_path, PARTNER_REDUCTION).pixels
+        with _damaged_file_hint(record):
+            return read_gray(record.image_path, PARTNER_REDUCTION).pixels

@@ -58,26 +58,35 @@ def to_gray_float(image: np.ndarray, channel_order: str = "rgb") -> np.ndarray:
     if arr.dtype == np.uint16:
         return arr.astype(np.float32) / np.float32(65535.0)
     if np.issubdtype(arr.dtype, np.floating):
-        return arr.astype(np.float32)
+        arr = arr.astype(np.float32)
+        low, high = float(arr.min()), float(arr.max())
+        if not (0.0 <= low and high <= 1.0):  # also False for NaN
+            raise UserError(f"a floating-point image must hold values in [0, 1], got "
+                            f"[{low:g}, {high:g}]")  # fmt: skip
+        return arr
     raise UserError(f"unsupported image dtype {arr.dtype} (expected uint8, uint16 or float)")
 
 
 def read_image(path: str | Path) -> np.ndarray:
     """Decode an image file (8/16-bit, grey/RGB) → grey ``float32`` ``(H, W)`` in ``[0, 1]``.
 
+    Decoding is strict (:func:`paidvit.data.decoding.decode_any`: the header's size is
+    checked first, a damaged JPEG or PNG is refused); a JPEG's grey is libjpeg's luma, as
+    in training. A floating-point image (TIFF) must hold values in ``[0, 1]``.
+
     Raises:
-        UserError: when the file is missing or cannot be decoded.
+        UserError: when the file is missing, cannot be decoded or is out of range.
     """
-    import cv2
+    from ..data.decoding import decode_any
 
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: image not found")
-    data = np.fromfile(path, dtype=np.uint8)
-    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if decoded is None:
-        raise UserError(f"{path}: cannot decode the image (not an image file, or corrupt)")
-    return to_gray_float(decoded, channel_order="bgr")
+    decoded = decode_any(path)
+    try:
+        return to_gray_float(decoded, channel_order="bgr")
+    except UserError as exc:
+        raise UserError(f"{path}: {exc}") from None
 
 
 def list_images(paths: Sequence[str | Path]) -> list[Path]:

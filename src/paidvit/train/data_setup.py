@@ -90,7 +90,7 @@ def _write_skipped(root: SpeedPlusRoot, kept: dict[str, list[SampleRecord]], run
     read = {split: root.read_split(split) for split in kept}
     if all(len(kept[s]) == len(recs) + len(bad) for s, (recs, bad) in read.items()):
         return
-    path = write_skipped(check_dataset(root, list(kept), decode=False), run_dir)
+    path = write_skipped(check_dataset(root, list(kept), decode=True), run_dir)
     logger.warning("skipped dataset entries are listed in %s", path)
 
 
