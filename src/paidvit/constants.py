@@ -74,6 +74,8 @@ UNIT_QUATERNION_TOLERANCE: float = 1e-3
 MAX_IMAGE_PIXELS: int = 8192 * 8192
 """Largest image (W·H pixels) decoded; a header asking for more is refused before decoding
 (a 400 KB PNG can claim 4 GB). SPEED+ images are 1920×1200 = 2.3 M pixels."""
+MAX_IMAGE_SIDE_PX: int = 65535
+"""Largest image side a ``camera.json`` may give (the JPEG limit)."""
 MIN_BOX_SIDE_PX: float = 2.0
 """A target box (clipped to the image) narrower or lower than this is reported as bad."""
 MAX_FIELD_TAN: float = 1.0

@@ -213,7 +213,8 @@ def test_predictions_csv_refuses_non_finite_values(tmp_path, array, column):
     pred = _with_optionals(_predictions(["a.jpg", "b.jpg"]))
     getattr(pred, array)[1, 0] = math.nan
     with pytest.raises(
-        UserError, match=rf"p.csv: lightbox image 'b.jpg': column '{column}' is not finite"
+        UserError,
+        match=rf"p.csv: refusing to write lightbox image 'b.jpg': column '{column}' is not finite",
     ):
         write_predictions_csv(tmp_path / "p.csv", [pred])
     assert not (tmp_path / "p.csv").exists()

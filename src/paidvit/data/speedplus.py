@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from ..constants import SPLIT_ALIASES
+from ..constants import MAX_IMAGE_SIDE_PX, SPLIT_ALIASES
 from ..errors import UserError
 
 SPLITS: dict[str, tuple[str, str]] = {
@@ -109,8 +109,36 @@ def _numbers(value: object, n: int, what: str) -> tuple[float, ...]:
         raise ValueError(f"{what} must be a list of {n} numbers") from None
 
 
+def _image_side(data: dict, key: str, path: Path) -> int:
+    value = data.get(key)
+    if value is None:
+        raise UserError(f"{path}: missing key {key!r}")
+    integral = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    if isinstance(value, bool) or not integral or not 0 < value <= MAX_IMAGE_SIDE_PX:
+        raise UserError(f"{path}: {key!r} must be a whole number of pixels in "
+                        f"1..{MAX_IMAGE_SIDE_PX}, got {value!r}")  # fmt: skip
+    return int(value)
+
+
+def _matrix_problem(K: torch.Tensor, size: tuple[int, int]) -> str | None:
+    """What makes ``K`` unusable as the pinhole matrix of a ``size`` image, or None."""
+    if K.shape != (3, 3) or not torch.isfinite(K).all():
+        return "must be a finite 3x3 matrix"
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        return f"needs focal lengths fx, fy > 0, got {K[0, 0].item():g}, {K[1, 1].item():g}"
+    if K[0, 1] != 0 or K[1, 0] != 0 or K[2].tolist() != [0.0, 0.0, 1.0]:
+        return f"must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}"
+    cx, cy = K[0, 2].item(), K[1, 2].item()
+    if not (0 <= cx <= size[0] and 0 <= cy <= size[1]):
+        return f"puts the principal point ({cx:g}, {cy:g}) outside the {size[0]}x{size[1]} image"
+    return None
+
+
 def read_camera(path: str | Path) -> Camera:
-    """Read ``camera.json`` (either key spelling); raises :class:`UserError` naming the key."""
+    """Read ``camera.json`` (either key spelling) and check that it is a usable camera:
+    ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` finite with fx, fy > 0 and the principal
+    point inside the image, 5 finite distortion coefficients, whole positive ``Nu``/``Nv``.
+    Raises :class:`UserError` naming the file and the key."""
     path = Path(path)
     data = _read_json(path)
     if not isinstance(data, dict):
@@ -119,20 +147,17 @@ def read_camera(path: str | Path) -> Camera:
     if keys is None:
         raise UserError(f"{path}: no 'cameraMatrix' (or 'K') entry")
     k_key, d_key = keys
+    size = (_image_side(data, "Nu", path), _image_side(data, "Nv", path))
     try:
         K = torch.tensor(data[k_key], dtype=torch.float64)
         dist = torch.tensor(data.get(d_key, [0.0] * 5), dtype=torch.float64).flatten()
-        size = (int(data["Nu"]), int(data["Nv"]))
-    except KeyError as exc:
-        raise UserError(f"{path}: missing key {exc}") from None
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, RuntimeError) as exc:
         raise UserError(f"{path}: bad '{k_key}' or '{d_key}': {exc}") from None
-    if K.shape != (3, 3) or not torch.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise UserError(f"{path}: '{k_key}' must be a finite 3x3 matrix with fx, fy > 0")
+    problem = _matrix_problem(K, size)
+    if problem is not None:
+        raise UserError(f"{path}: '{k_key}' {problem}")
     if dist.shape != (5,) or not torch.isfinite(dist).all():
         raise UserError(f"{path}: '{d_key}' must hold 5 finite numbers (k1, k2, p1, p2, k3)")
-    if min(size) <= 0:
-        raise UserError(f"{path}: 'Nu' and 'Nv' must be positive")
     return Camera(K=K, dist=dist, image_size=size)
 
 

@@ -21,7 +21,7 @@ from ..data import SpeedPlusRoot, open_speedplus
 from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..models import PaidViT
-from .predictions import DomainPredictions, write_predictions_csv
+from .predictions import DomainPredictions, check_poses, write_predictions_csv
 from .runner import BoxSource, EvalSettings, predict_domain
 from .tables import results_table, write_tables
 
@@ -126,6 +126,11 @@ def evaluate_checkpoint(
     )
     start = time.perf_counter()
     predictions = [predict_domain(model, cfg, root, d, settings, box_source) for d in domains]
+    for p in predictions:
+        try:
+            check_poses(p)
+        except UserError as exc:
+            raise UserError(f"{ckpt_path}: the model's prediction is unusable: {exc}") from None
     meta = {
         "checkpoint": str(ckpt_path),
         "checkpoint_id": checkpoint_identity(ckpt_path),

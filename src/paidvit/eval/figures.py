@@ -130,7 +130,7 @@ def overlay_figure(case: PoseOverlay, pad: float = 1.6) -> Figure:
     handles = [Line2D([], [], color=GT_COLOUR, ls="-", label="ground truth"),
                Line2D([], [], color=PRED_COLOUR, ls="--", label="prediction")]  # fmt: skip
     ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.6)
-    ax.set_title(case.title, fontsize=9)
+    ax.set_title(case.title, fontsize=9, parse_math=False)  # a file name may hold '$'
     ax.set_xticks([])
     ax.set_yticks([])  # no set_axis_off: it would hide the black background too
     fig.tight_layout()
@@ -290,7 +290,7 @@ def token_maps_figure(maps: TokenMaps, title: str = "") -> Figure:
     for ax in axes:
         ax.set_axis_off()
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=10, parse_math=False)  # a file name may hold '$'
     fig.tight_layout()
     return fig
 

@@ -20,7 +20,7 @@ and neutralised against spreadsheet formulas (a leading ``'`` before ``=``, ``+`
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,34 +119,40 @@ def _columns(pred: DomainPredictions) -> list[str]:
     return cols
 
 
-def _first_bad_cell(pred: DomainPredictions, table: np.ndarray, columns: list[str]) -> None:
+def _first_bad_cell(pred: DomainPredictions, table: np.ndarray, columns: Sequence[str]) -> None:
     """Raise :class:`UserError` for the first non-finite cell or zero quaternion."""
     bad = ~np.isfinite(table)
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise UserError(f"{pred.domain} image {pred.filenames[i]!r}: column {columns[j]!r} is "
-                        f"not finite ({table[i, j]}); refusing to write it")  # fmt: skip
+                        f"not finite ({table[i, j]})")  # fmt: skip
     for q in (pred.q_pred, pred.q_gt):
         zero = np.flatnonzero(~np.any(q, axis=1))
         if zero.size:
             raise UserError(f"{pred.domain} image {pred.filenames[zero[0]]!r}: the "
-                            "quaternion is zero; refusing to write it")  # fmt: skip
+                            "quaternion is zero")  # fmt: skip
+
+
+def check_poses(pred: DomainPredictions) -> None:
+    """Raise :class:`UserError` naming the first image whose predicted or label pose holds
+    a non-finite number or a zero quaternion (nothing could score or store it)."""
+    table = np.concatenate([pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt], axis=1)
+    _first_bad_cell(pred, table, _POSE_COLUMNS)
 
 
 def _rows(pred: DomainPredictions) -> Iterable[list[object]]:
     """The CSV rows of one domain (text cells neutralised, numbers checked finite)."""
-    columns = _columns(pred)[3:]
-    inputs = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
-    _first_bad_cell(pred, np.concatenate(inputs, axis=1), columns)
+    check_poses(pred)
     s = pred.scores()
-    numeric = [*inputs, *(a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score))]
+    numeric = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
+    numeric += [a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score)]
     numeric += [
         a[:, None] if a.ndim == 1 else a
         for a in (pred.box_iou, pred.residual, pred.logvar)
         if a is not None
     ]
     table = np.concatenate(numeric, axis=1).astype(np.float64)
-    _first_bad_cell(pred, table, columns)
+    _first_bad_cell(pred, table, _columns(pred)[3:])
     for name, entry, values in zip(pred.filenames, pred.entries, table, strict=True):
         cells = [neutralise(pred.domain), neutralise(name), str(int(entry))]
         yield [*cells, *(format_number(v) for v in values)]
@@ -169,7 +175,7 @@ def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredicti
         try:
             rows.extend(_rows(pred))
         except UserError as exc:
-            raise UserError(f"{path}: {exc}") from None
+            raise UserError(f"{path}: refusing to write {exc}") from None
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
         writer = csv.writer(f)

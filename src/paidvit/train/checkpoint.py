@@ -36,7 +36,7 @@ import torch
 from torch import nn
 
 from .. import __version__
-from ..config import Config, config_from_dict
+from ..config import Config, config_from_dict, config_to_dict
 from ..errors import UserError
 
 logger = logging.getLogger(__name__)
@@ -185,6 +185,58 @@ def make_checkpoint(
     }
 
 
+FREE_ON_RESUME: tuple[str, ...] = (
+    "model.backbone.pretrained", "model.backbone.weights", "model.backbone.drop_path_rate",
+    "model.backbone.grad_checkpointing", "model.pose_head.dropout", "model.spm.p",
+    "model.spm.beta",
+)  # fmt: skip
+"""Model keys a resumed run may change (initialisation and training-time regularisation);
+any other ``model.*`` key defines the weights or what they mean."""
+
+
+def _flat(tree: dict[str, Any], prefix: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def model_config_changes(stored: dict[str, Any], cfg: Config) -> list[str]:
+    """``key: old → new`` for each ``model.*`` key (not :data:`FREE_ON_RESUME`) that ``cfg``
+    changes from a checkpoint's stored config tree."""
+    old = _flat(stored.get("model") or {}, "model.")
+    new = _flat(config_to_dict(cfg)["model"], "model.")
+    return [f"{k}: {old.get(k)!r} → {new[k]!r}" for k in new
+            if k not in FREE_ON_RESUME and old.get(k) != new[k]]  # fmt: skip
+
+
+def load_weights(module: nn.Module, state: Any, what: str) -> None:
+    """``module.load_state_dict(state)`` with one-line errors: :class:`UserError` (``what``
+    names the weights) for a non-tensor entry, non-finite values, or keys and shapes that
+    do not fit the module (another architecture)."""
+    if not isinstance(state, dict) or not all(torch.is_tensor(t) for t in state.values()):
+        raise UserError(f"{what} are not a state dict of tensors")
+    expected = module.state_dict()
+    missing = [k for k in expected if k not in state]
+    unexpected = [k for k in state if k not in expected]
+    reshaped = [k for k in expected if k in state and state[k].shape != expected[k].shape]
+    if missing or unexpected or reshaped:
+        parts = [f"{len(names)} {kind} (first {names[0]!r})" for kind, names in
+                 (("missing", missing), ("unexpected", unexpected),
+                  ("of another shape", reshaped)) if names]  # fmt: skip
+        listed = ", ".join(parts)
+        raise UserError(f"{what} do not fit the model the config builds (another "
+                        f"architecture?): {listed} of {len(expected)} tensors")  # fmt: skip
+    broken = [k for k, t in state.items() if t.is_floating_point() and not torch.isfinite(t).all()]
+    if broken:
+        raise UserError(f"{what} hold non-finite values ({len(broken)} of {len(state)} "
+                        f"tensors, first {broken[0]!r}): the checkpoint is unusable")  # fmt: skip
+    module.load_state_dict(state)
+
+
 def load_model_from_checkpoint(
     path: str | Path, use_ema: bool = True, device: str | torch.device = "cpu"
 ) -> tuple[nn.Module, Config, dict[str, Any]]:
@@ -207,7 +259,7 @@ def load_model_from_checkpoint(
     # the checkpoint holds every weight: no pretrained file is read or downloaded
     model = build_model(without_pretrained_weights(cfg.model), ckpt["num_illum_targets"])
     weights = "ema" if use_ema and ckpt.get("ema") is not None else "model"
-    model.load_state_dict(ckpt[weights])
+    load_weights(model, ckpt[weights], f"{path}: the {weights} weights")
     model.to(device).eval()
     extra = {key: ckpt.get(key) for key in ("progress", "metrics", "paidvit_version", "git_sha")}
     extra.update(num_illum_targets=ckpt["num_illum_targets"], weights=weights)

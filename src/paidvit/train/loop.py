@@ -19,7 +19,7 @@ from ..config import Config, ModelConfig, config_to_yaml, validate_config
 from ..data import ILLUM_TARGET_NAMES
 from ..errors import UserError
 from ..models import build_model, count_parameters, resolve_weights, without_pretrained_weights
-from .checkpoint import TrainProgress, git_sha, load_checkpoint
+from .checkpoint import TrainProgress, git_sha, load_checkpoint, model_config_changes
 from .data_setup import build_train_data
 from .distributed import DistEnv, broadcast_object, init_distributed, teardown
 from .run_dir import MetricsLog, RunDir, prepare_run_dir, write_run_info
@@ -134,6 +134,10 @@ def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool, progress: bool)
     _prepare_run_dir(env, run, resume)
     set_deterministic(cfg.train.deterministic)
     ckpt = load_checkpoint(run.last) if resume else None
+    changes = model_config_changes(ckpt["config"], cfg) if ckpt is not None else []
+    if changes:
+        raise UserError(f"{run.last}: --resume cannot change the model ({'; '.join(changes)}); "
+                        "start a new run for another model")  # fmt: skip
     sha = git_sha() if env.is_main else None
     trainer = _build_trainer(cfg, env, run, sha, progress, resume=ckpt is not None)
     resumed_at = None if ckpt is None else ckpt["progress"]["step"]

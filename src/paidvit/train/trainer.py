@@ -25,7 +25,7 @@ from ..config import Config, config_to_dict
 from ..data.batch import PoseBatch
 from ..errors import UserError
 from ..losses import PaidVitObjective
-from .checkpoint import TrainProgress, atomic_save, make_checkpoint
+from .checkpoint import TrainProgress, atomic_save, load_weights, make_checkpoint
 from .data_setup import TrainData
 from .distributed import DistEnv, all_gather_objects, all_reduce_sum, weights_in_sync
 from .faults import NonFiniteGuard, StopRequest
@@ -120,9 +120,9 @@ class Trainer:
         """Continue from a checkpoint written by :meth:`save` (RNG states are restored by
         the caller just before the loop). The LR schedule is the current config's (the
         same as the checkpoint's unless ``--set`` changed its length, batch or world)."""
-        self.model.load_state_dict(ckpt["model"])
+        load_weights(self.model, ckpt["model"], f"{self.run.last}: the model weights")
         if self.ema is not None and ckpt.get("ema") is not None:
-            self.ema.module.load_state_dict(ckpt["ema"])
+            load_weights(self.ema.module, ckpt["ema"], f"{self.run.last}: the ema weights")
         self.optimizer.load_state_dict(ckpt["optimizer"])
         if ckpt.get("scheduler") != self.scheduler.state_dict():
             logger.warning(  # the schedule is a function of the step: rebuilt, not loaded
