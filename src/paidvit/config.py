@@ -407,5 +407,17 @@ def config_from_dict(data: dict[str, Any], source: str = "stored config") -> Con
     return _build([(source, data)], source)
 
 
+def flatten_tree(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config mapping (:func:`config_to_dict`) as ``{dotted key: leaf value}``."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_tree(value, f"{dotted}."))
+        else:
+            out[dotted] = value
+    return out
+
+
 def config_to_yaml(cfg: Config) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(cfg))

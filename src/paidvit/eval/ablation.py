@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, config_from_dict, config_to_dict, load_config
+from ..config import Config, config_from_dict, config_to_dict, flatten_tree, load_config
 from ..errors import UserError
 from .evaluation import EvalOptions, checkpoint_identity, evaluate_checkpoint
 from .tables import markdown_table, read_table
@@ -85,20 +85,9 @@ def stage_description(config_path: str | Path) -> str:
     return ""
 
 
-def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        dotted = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{dotted}."))
-        else:
-            out[dotted] = value
-    return out
-
-
 def protocol_difference(run_cfg: Config, stage_cfg: Config) -> str | None:
     """The first protocol key on which two configs differ, as a message; None if they agree."""
-    run, stage = _flatten(config_to_dict(run_cfg)), _flatten(config_to_dict(stage_cfg))
+    run, stage = flatten_tree(config_to_dict(run_cfg)), flatten_tree(config_to_dict(stage_cfg))
     for key in sorted(set(run) | set(stage)):
         if any(key == k or key.startswith(f"{k}.") for k in NOT_PROTOCOL_KEYS):
             continue

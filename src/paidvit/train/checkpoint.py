@@ -36,7 +36,7 @@ import torch
 from torch import nn
 
 from .. import __version__
-from ..config import Config, config_from_dict, config_to_dict
+from ..config import Config, config_from_dict, config_to_dict, flatten_tree
 from ..errors import UserError
 
 logger = logging.getLogger(__name__)
@@ -194,21 +194,11 @@ FREE_ON_RESUME: tuple[str, ...] = (
 any other ``model.*`` key defines the weights or what they mean."""
 
 
-def _flat(tree: dict[str, Any], prefix: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def model_config_changes(stored: dict[str, Any], cfg: Config) -> list[str]:
     """``key: old → new`` for each ``model.*`` key (not :data:`FREE_ON_RESUME`) that ``cfg``
     changes from a checkpoint's stored config tree."""
-    old = _flat(stored.get("model") or {}, "model.")
-    new = _flat(config_to_dict(cfg)["model"], "model.")
+    old = flatten_tree(stored.get("model") or {}, "model.")
+    new = flatten_tree(config_to_dict(cfg)["model"], "model.")
     return [f"{k}: {old.get(k)!r} → {new[k]!r}" for k in new
             if k not in FREE_ON_RESUME and old.get(k) != new[k]]  # fmt: skip
 
