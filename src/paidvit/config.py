@@ -11,7 +11,9 @@ from a checkpoint. Each component receives its own sub-config, never the root.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -325,16 +327,20 @@ def _source_of(key: str, layers: list[Layer], default: str) -> str:
     return next((src for src, layer in reversed(layers) if _sets(layer, key)), default)
 
 
-def validate_config(cfg: Config, layers: list[Layer] = (), default_source: str = "config") -> None:
+def validate_config(
+    cfg: Config, layers: Sequence[Layer] = (), default_source: str = "config"
+) -> None:
     """Check every field against its declared range (:mod:`paidvit.config_bounds`), the
     declared orderings, and the switches that need each other.
 
     Raises :class:`UserError` naming the source (the file or ``--set`` that gave the value)
     and the dotted key.
     """
-    for key, problem in (*field_problems(cfg), *order_problems(cfg)):
-        raise UserError(f"{_source_of(key, list(layers), default_source)}: config key '{key}' "
-                        f"{problem}")  # fmt: skip
+    layers = list(layers)
+    first = next(chain(field_problems(cfg), order_problems(cfg)), None)
+    if first is not None:
+        key, problem = first
+        raise UserError(f"{_source_of(key, layers, default_source)}: config key '{key}' {problem}")
     needs = (
         (cfg.loss.mask > 0 and not cfg.model.mask_head, "loss.mask", "model.mask_head: true"),
         (cfg.loss.illum > 0 and not (cfg.model.illum_head and cfg.model.idtd), "loss.illum",
@@ -345,7 +351,7 @@ def validate_config(cfg: Config, layers: list[Layer] = (), default_source: str =
     )  # fmt: skip
     for broken, key, needed in needs:
         if broken:
-            source = _source_of(key, list(layers), default_source)
+            source = _source_of(key, layers, default_source)
             raise UserError(f"{source}: config key '{key}' > 0 needs {needed}")
 
 
