@@ -234,6 +234,18 @@ def test_predictions_csv_reader_is_strict(tmp_path, cell, why):
         read_predictions_csv(path)
 
 
+@pytest.mark.parametrize("entry", ["1.5", "-1"])
+def test_predictions_csv_entries_are_indices(tmp_path, entry):
+    path = write_predictions_csv(tmp_path / "p.csv", [_predictions(["a.jpg", "b.jpg"])])
+    lines = path.read_text().splitlines()
+    fields = lines[1].split(",")
+    fields[2] = entry
+    lines[1] = ",".join(fields)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(UserError, match=r"row 2: column 'entry' is not a label-file index"):
+        read_predictions_csv(path)
+
+
 def test_neutralise_and_restore_are_inverse():
     for cell in [*HOSTILE_NAMES, "'", "''", "plain"]:
         assert restore(neutralise(cell)) == cell

@@ -220,28 +220,39 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
     by_domain: dict[str, list[dict[str, str]]] = {}
     for row in rows:
         by_domain.setdefault(restore(row["domain"] or ""), []).append(row)
-    out = []
-    for domain, group in by_domain.items():
-        poses = _float_block(group, _POSE_COLUMNS, path)
-        _check_quaternions(poses[:, 0:4], group, path)
-        _check_quaternions(poses[:, 7:11], group, path)
+    return [_domain_rows(domain, group, header, path) for domain, group in by_domain.items()]
 
-        def optional(names: tuple[str, ...], group=group) -> np.ndarray | None:
-            return _float_block(group, names, path) if names[0] in header else None
 
-        iou = optional(("box_iou",))
-        out.append(
-            DomainPredictions(
-                domain=domain,
-                filenames=[restore(r["filename"] or "") for r in group],
-                entries=_float_block(group, ("entry",), path)[:, 0].astype(np.int64),
-                q_pred=poses[:, 0:4],
-                t_pred=poses[:, 4:7],
-                q_gt=poses[:, 7:11],
-                t_gt=poses[:, 11:14],
-                residual=optional(_RES_COLUMNS),
-                logvar=optional(_LOGVAR_COLUMNS),
-                box_iou=None if iou is None else iou[:, 0],
-            )
-        )
-    return out
+def _entries(group: list[dict[str, str]], path: Path) -> np.ndarray:
+    values = _float_block(group, ("entry",), path)[:, 0]
+    fractional = np.flatnonzero((values != np.round(values)) | (values < 0))
+    if fractional.size:
+        row = group[fractional[0]]
+        raise UserError(f"{path}: row {row['_row']}: column 'entry' is not a label-file index")
+    return values.astype(np.int64)
+
+
+def _domain_rows(
+    domain: str, group: list[dict[str, str]], header: tuple[str, ...], path: Path
+) -> DomainPredictions:
+    """One domain's rows of a predictions file (numbers strict, quaternions non-zero)."""
+    poses = _float_block(group, _POSE_COLUMNS, path)
+    _check_quaternions(poses[:, 0:4], group, path)
+    _check_quaternions(poses[:, 7:11], group, path)
+
+    def optional(names: tuple[str, ...]) -> np.ndarray | None:
+        return _float_block(group, names, path) if names[0] in header else None
+
+    iou = optional(("box_iou",))
+    return DomainPredictions(
+        domain=domain,
+        filenames=[restore(r["filename"] or "") for r in group],
+        entries=_entries(group, path),
+        q_pred=poses[:, 0:4],
+        t_pred=poses[:, 4:7],
+        q_gt=poses[:, 7:11],
+        t_gt=poses[:, 11:14],
+        residual=optional(_RES_COLUMNS),
+        logvar=optional(_LOGVAR_COLUMNS),
+        box_iou=None if iou is None else iou[:, 0],
+    )
