@@ -120,7 +120,7 @@ def test_export_errors(export_ckpt, tmp_path, capsys):
     code = main(["export", "--checkpoint", str(tmp_path / "none.pt"), "--out", "x.onnx"])
     assert code == 2 and "checkpoint not found" in capsys.readouterr().err
     code = main(["export", "--checkpoint", str(export_ckpt), "--out", "x.onnx", "--opset", "13"])
-    assert code == 2 and "at least 17" in capsys.readouterr().err
+    assert code == 2 and "--opset must be in 17..20" in capsys.readouterr().err
 
 
 def test_model_without_nll_has_two_outputs(tmp_path):

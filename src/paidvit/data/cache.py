@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..config_bounds import Interval
 from ..errors import UserError
 from ..geometry import (
     apply_affine,
@@ -53,6 +54,10 @@ from .views import Jitter, ViewGeometry, mask_outline_points, view_geometry
 logger = logging.getLogger(__name__)
 
 CACHE_VERSION = 1
+SIZE_RANGE = Interval(16, 4096)
+"""Valid ``size`` (stored region side, pixels)."""
+REGION_RANGE = Interval(1.0, 20.0)
+"""Valid ``region`` (the region's side over the box's longer side)."""
 THUMB_REDUCTION = 8
 """The thumbnail is the whole image decoded at 1/8 (as the raw path decodes FPM partners)."""
 _NO_JITTER = Jitter(1.0, (0.0, 0.0), False, 0.0)
@@ -158,8 +163,10 @@ def build_crop_cache(
     """
     opened = root if isinstance(root, SpeedPlusRoot) else open_speedplus(root)
     names = [canonical_split(s) for s in splits] if splits else opened.available_splits()
-    if size < 16 or region < 1.0:
-        raise UserError(f"cache: --size must be >= 16 and --region >= 1 (got {size}, {region})")
+    if not SIZE_RANGE.contains(size):
+        raise UserError(f"cache: --size must be {SIZE_RANGE.describe(True)}, got {size}")
+    if not REGION_RANGE.contains(region):
+        raise UserError(f"cache: --region must be {REGION_RANGE.describe(False)}, got {region}")
     out = Path(out)
     counts = {}
     for split in names:

@@ -20,7 +20,7 @@ def _export(args: argparse.Namespace) -> int:
 
     opset = DEFAULT_OPSET if args.opset is None else args.opset
     tolerance = PARITY_TOLERANCE if args.tolerance is None else args.tolerance
-    check_export_target(args.out, opset)  # before the (slow) checkpoint load
+    check_export_target(args.out, opset, args.exporter)  # before the (slow) checkpoint load
     model, cfg, extra = load_model_from_checkpoint(args.checkpoint, use_ema=not args.raw_weights)
     spec = InputSpec.from_model_config(cfg.model)
     metadata = {

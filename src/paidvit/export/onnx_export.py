@@ -41,8 +41,11 @@ logger = logging.getLogger(__name__)
 INPUT_NAMES: tuple[str, ...] = ("crop_image", "crop", "K", "dist")
 POSE_OUTPUT_NAMES: tuple[str, ...] = ("R_cam_obj", "t_cam_obj")
 LOGVAR_OUTPUT_NAME = "pose_logvar"
+MIN_OPSET = 17
 DEFAULT_OPSET = 17
 Exporter = Literal["torchscript", "dynamo"]
+MAX_OPSET: dict[str, int] = {"torchscript": 20, "dynamo": 23}
+"""The newest opset each torch 2.x exporter writes (torch.onnx's own limits)."""
 
 
 class PoseGraph(nn.Module):
@@ -113,10 +116,12 @@ def _export(graph: PoseGraph, args: tuple[Tensor, ...], path: Path, opset: int, 
     torch.onnx.export(graph, args, str(path), dynamo=True, dynamic_shapes=shapes, **common)
 
 
-def check_export_target(path: str | Path, opset: int) -> Path:
-    """Raise :class:`UserError` unless ``path``'s folder exists and ``opset`` ≥ 17."""
-    if opset < 17:
-        raise UserError(f"--opset must be at least 17, got {opset}")
+def check_export_target(path: str | Path, opset: int, exporter: Exporter = "torchscript") -> Path:
+    """Raise :class:`UserError` unless ``path``'s folder exists and ``opset`` is in
+    17..:data:`MAX_OPSET` of the exporter."""
+    if not MIN_OPSET <= opset <= MAX_OPSET[exporter]:
+        raise UserError(f"--opset must be in {MIN_OPSET}..{MAX_OPSET[exporter]} for the "
+                        f"{exporter} exporter, got {opset}")  # fmt: skip
     path = Path(path)
     if not path.parent.is_dir():
         raise UserError(f"{path.parent}: output folder not found")
@@ -143,7 +148,7 @@ def export_onnx(
     """
     import onnx
 
-    path = check_export_target(path, opset)
+    path = check_export_target(path, opset, exporter)
     graph = PoseGraph(model).eval()
     args = example_inputs(2, int(model.img_size))
     with torch.no_grad():

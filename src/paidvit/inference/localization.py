@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..config_bounds import Interval
 from ..errors import UserError
 from ..geometry import (
     apply_affine,
@@ -31,6 +32,9 @@ from .images import InputSpec, make_inputs
 from .timing import StageTimer
 
 MASK_THRESHOLD = 0.5
+THRESHOLD_RANGE = Interval(0.0, 1.0, low_open=True, high_open=True)
+"""Valid mask probability thresholds: 0 would take every pixel (the whole image as the box),
+1 none."""
 """Default probability above which a mask pixel counts as target."""
 
 
@@ -80,6 +84,10 @@ def mask_to_box(
         ``boxes (B, 4)`` float64 ``(x1, y1, x2, y2)`` (NaN where nothing was found) and
         ``found (B,)`` bool.
     """
+    if not THRESHOLD_RANGE.contains(threshold):
+        raise UserError(
+            f"mask threshold must be {THRESHOLD_RANGE.describe(False)}, got {threshold}"
+        )
     B = mask_logits.shape[0]
     sizes = [image_size] * B if isinstance(image_size[0], int) else list(image_size)
     prob = torch.sigmoid(
