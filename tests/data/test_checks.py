@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -153,3 +154,18 @@ def test_cli_check_summary_and_exit_codes(mini, broken_copy: Path, capsys) -> No
     assert "train.json: entry 2 (img000003.jpg): image:" in out and "1 problems" in out
     assert main(["data", "check", str(broken_copy / "nope")]) == 2
     assert "dataset root not found" in capsys.readouterr().err
+
+
+def test_check_reports_the_mask_coverage_of_every_split(mini, broken_copy: Path, capsys) -> None:
+    assert check_dataset(mini).masks == {"synthetic/train": 12, "synthetic/validation": 6,
+                                         "lightbox": 6, "sunlamp": 6}  # fmt: skip
+    shutil.rmtree(broken_copy / "lightbox" / "masks")  # as in the SPEED+ download
+    train_masks = sorted((broken_copy / "synthetic" / "masks").iterdir())
+    for path in train_masks[:9]:  # the first 9 masks of synthetic/ are 9 training images
+        path.unlink()
+    assert main(["data", "check", str(broken_copy)]) == 0  # coverage is a report, not a problem
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[1:5]}
+    assert lines["synthetic/train"].endswith("masks: 3 of 12 (partial)")
+    assert lines["synthetic/validation"].endswith("masks: all 6")
+    assert lines["lightbox"].endswith("masks: none")
+    assert lines["sunlamp"].endswith("masks: all 6")

@@ -68,6 +68,27 @@ def test_a_resumed_run_does_not_read_its_starting_weights_again(tmp_path, speedp
     assert load_checkpoint(run / "checkpoints" / "last.pt")["progress"]["step"] == 2
 
 
+def test_a_mask_term_without_masks_is_refused_and_partial_masks_are_counted(
+    capsys, caplog, tmp_path, speedplus_mini
+):
+    root = tmp_path / "root"
+    shutil.copytree(speedplus_mini, root)
+    masks = root / "synthetic" / "masks"
+    shutil.rmtree(masks)  # the SPEED+ download has none
+    args = train_args(root, tmp_path / "run", "--set", "train.max_steps=1")
+    needles = (f"{masks}: no masks for the 12 images of synthetic/train",
+               "docs/conventions.md §3", "--set loss.mask=0")  # fmt: skip
+    line = _one_line_error(capsys, args, *needles)
+    assert "loss.mask = 1" in line and not (tmp_path / "run" / "checkpoints").exists()
+    assert main([*args, "--set", "loss.mask=0"]) == 0  # without the mask term it trains
+    capsys.readouterr()
+    masks.mkdir()
+    for image in sorted((root / "synthetic" / "images").iterdir())[:4]:  # 4 training images
+        shutil.copy(speedplus_mini / "synthetic" / "masks" / f"{image.stem}.png", masks)
+    assert main(train_args(root, tmp_path / "partial", "--set", "train.max_steps=1")) == 0
+    assert "synthetic/train: masks for 4 of 12 images (33.3 %" in caplog.text
+
+
 @pytest.fixture(scope="module")
 def broken_root(speedplus_mini, tmp_path_factory):
     """speedplus_mini with one training image missing and one label entry malformed."""

@@ -54,11 +54,13 @@ class CheckReport:
         root: the dataset folder.
         problems: every problem found, in split and entry order.
         entries: split name → number of label entries read.
+        masks: split name → number of its images with a mask file (docs/conventions.md §3).
     """
 
     root: str
     problems: list[Problem] = field(default_factory=list)
     entries: dict[str, int] = field(default_factory=dict)
+    masks: dict[str, int] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -73,7 +75,8 @@ class CheckReport:
         lines = [f"{self.root}:"]
         for split, n in self.entries.items():
             bad = len({p.entry for p in self.problems if p.split == split})
-            lines.append(f"  {split:<22} {n:>7} entries  {bad:>5} bad")
+            masks = mask_coverage_words(self.masks.get(split, 0), n)
+            lines.append(f"  {split:<22} {n:>7} entries  {bad:>5} bad  masks: {masks}")
         for p in self.problems[:max_problems]:
             lines.append(f"  {p}")
         if len(self.problems) > max_problems:
@@ -82,6 +85,15 @@ class CheckReport:
         verdict = "clean" if self.ok else f"{len(self.problems)} problems"
         lines.append(f"{verdict}: {len(self.entries)} splits, {total} entries")
         return "\n".join(lines)
+
+
+def mask_coverage_words(with_mask: int, total: int) -> str:
+    """``all 240``, ``none`` or ``120 of 240 (partial)``: a split's mask coverage."""
+    if total and with_mask == total:
+        return f"all {total}"
+    if with_mask == 0:
+        return "none"
+    return f"{with_mask} of {total} (partial)"
 
 
 def _pose_problems(record: SampleRecord, camera: Camera) -> list[str]:
@@ -136,8 +148,8 @@ def _file_problems(record: SampleRecord, camera: Camera, decode: bool) -> list[s
 
 def _check_split(
     root: SpeedPlusRoot, split: str, decode: bool, workers: int
-) -> tuple[list[Problem], int]:
-    """The problems of one split and its number of label entries."""
+) -> tuple[list[Problem], int, int]:
+    """The problems of one split, its number of label entries and of images with a mask."""
     records, bad_entries = root.read_split(split)
     problems = [Problem(split, str(p.file), p.entry, p.filename, p.message) for p in bad_entries]
     label_file = str(root.label_file(split))
@@ -159,7 +171,8 @@ def _check_split(
         fname = by_entry[entry].filename
         problems.extend(Problem(split, label_file, entry, fname, m) for m in msgs)
     problems.sort(key=lambda p: -1 if p.entry is None else p.entry)
-    return problems, len(records) + len(bad_entries)
+    masks = sum(r.mask_path is not None for r in records)
+    return problems, len(records) + len(bad_entries), masks
 
 
 def check_dataset(
@@ -197,7 +210,9 @@ def check_dataset(
         report.problems.append(Problem("", report.root, None, None, "no label files found"))
     for split in names:
         try:
-            problems, report.entries[split] = _check_split(opened, split, decode, workers)
+            problems, report.entries[split], report.masks[split] = _check_split(
+                opened, split, decode, workers
+            )
         except UserError as exc:
             problems, report.entries[split] = [Problem(split, "", None, None, str(exc))], 0
         report.problems.extend(problems)

@@ -3,7 +3,9 @@
 Rank 0 checks the dataset (:func:`paidvit.data.prepare_records`) and hands the records,
 or the one-line error, to every rank, so that all ranks fail together on a broken
 dataset. With ``data.skip_bad`` the entries left out of every split are listed in one
-file of the run folder (:func:`paidvit.data.write_skipped`). Validation covers
+file of the run folder (:func:`paidvit.data.write_skipped`). A config that trains the
+mask head (``loss.mask > 0``) refuses a training split without masks
+(:func:`require_masks`). Validation covers
 ``data.val_split`` and every ``eval.domains`` split present in the root (lightbox and
 sunlamp when they are there).
 """
@@ -85,6 +87,32 @@ def validation_splits(cfg: Config, root: SpeedPlusRoot) -> list[str]:
     return [val, *dict.fromkeys(d for d in extra if d in available and d != val)]
 
 
+def require_masks(cfg: Config, root: SpeedPlusRoot, split: str, records: list[SampleRecord]):
+    """Refuse to train the mask head on a split without masks; warn on a partial set.
+
+    With masks for only some images, L_mask learns from those (it is a mean over the
+    images that have one) and the other crops are taken around the projected keypoints;
+    the count is logged. Raises :class:`UserError` (one line) when no image has a mask.
+    """
+    if cfg.loss.mask <= 0:
+        return
+    folder = root.label_file(split).parent / "masks"
+    with_mask = sum(r.mask_path is not None for r in records)
+    if with_mask == 0:
+        raise UserError(
+            f"{folder}: no masks for the {len(records)} images of {split}, but loss.mask = "
+            f"{cfg.loss.mask:g} trains the mask head on them; SPEED+ ships no masks (make them "
+            "as <image stem>.png in that folder: docs/conventions.md §3), or train without "
+            "the mask term: --set loss.mask=0"
+        )
+    if with_mask < len(records):
+        logger.warning(
+            "%s: masks for %d of %d images (%.1f %%, %s): L_mask learns from those only; the "
+            "crops of the others are taken around the projected keypoints",
+            split, with_mask, len(records), 100 * with_mask / len(records), folder,
+        )  # fmt: skip
+
+
 def _write_skipped(root: SpeedPlusRoot, kept: dict[str, list[SampleRecord]], run_dir: Path) -> None:
     """List every split's skipped entries in one file of ``run_dir`` (when any were skipped)."""
     read = {split: root.read_split(split) for split in kept}
@@ -104,6 +132,7 @@ def _checked_records(
             root = open_speedplus(cfg.data.root)
             splits = [canonical_split(cfg.data.train_split), *validation_splits(cfg, root)]
             records = {s: prepare_records(root, s, skip_bad=skip_bad) for s in splits}
+            require_masks(cfg, root, splits[0], records[splits[0]])
             _write_skipped(root, records, run_dir)
             result = ("ok", records)
         except UserError as exc:
