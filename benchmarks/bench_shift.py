@@ -67,7 +67,8 @@ def _row(stage: str, seed: int, table: dict[str, Any], seconds: float) -> dict[s
     from paidvit.eval.tables import protocol_terms
 
     domains = {}
-    for name, row in table["domains"].items():
+    for name, by_source in table["domains"].items():
+        row = by_source["truth"]  # G0 has no mask head: both stages on oracle boxes
         domains[name] = {
             "E_R_deg_mean": row["E_R_deg"]["mean"],
             "E_R_deg_median": row["E_R_deg"]["median"],
@@ -102,7 +103,9 @@ def run_one(recipe, out: Path, stage: str, seed: int, steps: int, device: str) -
         out / "runs" / name / "checkpoints" / "last.pt",
         out / "data",
         out / "eval" / name,
-        EvalOptions(domains=list(DOMAINS), device=device, report=False, progress=False),
+        EvalOptions(
+            domains=list(DOMAINS), device=device, report=False, progress=False, boxes=["truth"]
+        ),
     )
     return _row(stage, seed, evaluation.table, seconds)
 

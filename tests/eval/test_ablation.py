@@ -47,16 +47,17 @@ def ablation(runs, speedplus_mini, tmp_path_factory) -> tuple[Path, str]:
 def test_ablation_table_from_reused_runs(ablation):
     out, printed = ablation
     md = (out / "ablation.md").read_text()
-    assert md.splitlines()[0] == (
+    assert md.splitlines()[0].startswith("Box source of every stage: truth, oracle boxes from")
+    assert md.splitlines()[2] == (
         "| stage | adds | lightbox E_R (°) | lightbox E_t (m) | sunlamp E_R (°) | sunlamp E_t (m) |"
     )
     table = json.loads((out / "ablation.json").read_text())
-    assert [s["stage"] for s in table["stages"]] == ["G0", "G1"]
+    assert [s["stage"] for s in table["stages"]] == ["G0", "G1"] and table["box_source"] == "truth"
     for stage, config in zip(table["stages"], STAGES, strict=True):
         metrics = read_table(out / stage["stage"].lower() / "metrics.json")
         assert stage["metrics"] == metrics
         assert list(metrics["domains"]) == ["lightbox", "sunlamp"]
-        lb, sl = metrics["domains"]["lightbox"], metrics["domains"]["sunlamp"]
+        lb, sl = metrics["domains"]["lightbox"]["truth"], metrics["domains"]["sunlamp"]["truth"]
         row = (f"| {stage['stage']} | {stage_description(config)} | {lb['E_R_deg']['mean']:.3f} | "
                f"{lb['E_t_m']['mean']:.4f} | {sl['E_R_deg']['mean']:.3f} | "
                f"{sl['E_t_m']['mean']:.4f} |")  # fmt: skip
@@ -76,6 +77,15 @@ def test_a_run_of_another_protocol_is_refused(runs, speedplus_mini, tmp_path, ca
     assert main(_argv(runs, speedplus_mini, tmp_path, "--set", "train.epochs=5")) == 2
     err = capsys.readouterr().err
     assert "not the protocol of configs/g0.yaml: config key 'train.epochs' is 90" in err
+
+
+def test_mask_boxes_need_every_stage_to_have_a_mask_head(runs, speedplus_mini, tmp_path, capsys):
+    assert main(_argv(runs, speedplus_mini, tmp_path, "--boxes", "mask")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert (
+        len(err) == 1
+        and "G0 (configs/g0.yaml): --boxes mask: this model has no mask head" in err[0]
+    )
 
 
 def test_one_run_per_config(runs, speedplus_mini, tmp_path, capsys):

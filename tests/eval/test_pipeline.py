@@ -1,26 +1,39 @@
-"""evaluate → submit → score on the mini synthetic set: the same numbers all the way."""
+"""evaluate → submit → score on the mini synthetic set: the same numbers all the way, both
+box sources side by side, and a submission that never reads the test labels."""
 
 from __future__ import annotations
 
 import json
+import shutil
 
+import numpy as np
 import pytest
 
 from paidvit.cli import main
-from paidvit.eval.predictions import read_predictions_csv, write_predictions_csv
+from paidvit.data import open_speedplus
+from paidvit.eval.predictions import DomainPredictions, read_predictions_csv, write_predictions_csv
+from paidvit.eval.runner import keypoint_boxes
 from paidvit.eval.tables import read_table, results_table, write_tables
+
+from .labels import write_random_checkpoint
 
 HIL = ("lightbox", "sunlamp")
 
 
-def test_evaluate_writes_every_domain_and_prints_every_path(evaluation):
+def test_evaluate_reports_oracle_and_own_boxes_side_by_side(evaluation):
     table = read_table(evaluation / "metrics.json")
+    assert list(table["sources"]) == ["truth", "mask"]  # the model has a mask head
+    assert table["sources"]["truth"].startswith("oracle boxes from the test labels")
     assert list(table["domains"]) == ["synthetic/validation", "lightbox", "sunlamp"]
-    assert [table["domains"][d]["count"] for d in table["domains"]] == [6, 6, 6]
+    for by_source in table["domains"].values():
+        assert list(by_source) == ["truth", "mask"]
+        assert by_source["truth"]["count"] == by_source["mask"]["count"] == 6
+        assert "box_iou" in by_source["mask"] and "box_iou" not in by_source["truth"]
     assert table["meta"]["weights"] == "ema"
-    assert table["meta"]["box_source"] == "ground truth"
     md = (evaluation / "metrics.md").read_text()
-    assert "| lightbox | 6 |" in md and "| synthetic/validation | 6 |" in md
+    for domain in ("synthetic/validation", "lightbox", "sunlamp"):
+        assert f"| {domain} | truth | 6 |" in md and f"| {domain} | mask | 6 |" in md
+    assert "Boxes: truth = oracle boxes from the test labels" in md
 
 
 def test_predictions_file_reproduces_the_tables(evaluation):
@@ -30,7 +43,7 @@ def test_predictions_file_reproduces_the_tables(evaluation):
     assert all(p.residual is not None and p.logvar is not None for p in predictions)  # G3: NLL
 
 
-def test_submit_then_score_gives_the_evaluation_numbers(
+def test_submit_then_score_gives_the_evaluation_numbers_of_the_models_own_boxes(
     evaluation, tiny_checkpoint, speedplus_mini, tmp_path, capsys
 ):
     submission = tmp_path / "submission.csv"
@@ -52,9 +65,51 @@ def test_submit_then_score_gives_the_evaluation_numbers(
     evaluated = read_table(evaluation / "metrics.json")["domains"]
     assert list(scored) == list(HIL)
     for domain in HIL:
-        assert scored[domain] == evaluated[domain]  # exactly: every mean, median and count
-        assert f"| {domain} | 6 |" in printed
-        assert printed.count(f"{evaluated[domain]['thresholds_on']['S_pose']['mean']:.4f}") >= 2
+        own = {k: v for k, v in evaluated[domain]["mask"].items() if k != "box_iou"}
+        assert scored[domain]["submission"] == own  # exactly: every mean, median and count
+        assert f"| {domain} | submission | 6 |" in printed
+        assert printed.count(f"{own['thresholds_on']['S_pose']['mean']:.4f}") >= 2
+
+
+def test_submit_never_reads_the_test_labels(tiny_checkpoint, speedplus_mini, tmp_path, capsys):
+    unlabelled = tmp_path / "root"
+    shutil.copytree(speedplus_mini, unlabelled)
+    for domain in HIL:
+        (unlabelled / domain / "test.json").unlink()
+    argv = ["submit", "--checkpoint", str(tiny_checkpoint), "--no-progress"]
+    assert main([*argv, "--data", str(unlabelled), "--out", str(tmp_path / "blind.csv")]) == 0
+    assert (
+        "lightbox 6, sunlamp 6 images (mask boxes; no label file read)" in capsys.readouterr().out
+    )
+    assert main([*argv, "--data", str(speedplus_mini), "--out", str(tmp_path / "full.csv")]) == 0
+    blind = (tmp_path / "blind.csv").read_text()
+    assert blind == (tmp_path / "full.csv").read_text()  # the labels change nothing
+    names = sorted(p.name for p in (speedplus_mini / "lightbox" / "images").iterdir())
+    lightbox = [line.split(",")[1] for line in blind.splitlines() if line.startswith("lightbox")]
+    assert lightbox == names  # the images folder, sorted by name
+
+
+def test_boxes_file_drives_submit_and_evaluate(tiny_checkpoint, speedplus_mini, tmp_path):
+    root = open_speedplus(speedplus_mini)
+    lines = []
+    for domain in HIL:
+        records = root.split(domain)
+        for r, box in zip(records, keypoint_boxes(records, root).tolist(), strict=True):
+            lines.append(f"{domain},{r.filename},{','.join(repr(v) for v in box)}")
+    boxes = tmp_path / "boxes.csv"
+    boxes.write_text("\n".join(lines) + "\n")
+    argv = ["--checkpoint", str(tiny_checkpoint), "--data", str(speedplus_mini), "--no-progress"]
+    assert (
+        main(["submit", *argv, "--boxes-file", str(boxes), "--out", str(tmp_path / "s.csv")]) == 0
+    )
+    assert len((tmp_path / "s.csv").read_text().splitlines()) == 12
+    out = tmp_path / "eval"
+    argv += ["--domains", *HIL, "--no-report", "--out", str(out), "--boxes-file", str(boxes)]
+    assert main(["evaluate", *argv]) == 0
+    table = read_table(out / "metrics.json")
+    assert list(table["sources"]) == ["truth", "file"] and str(boxes) in table["sources"]["file"]
+    for domain in HIL:  # the keypoint boxes are the oracle's own keypoint boxes: IoU 1
+        assert table["domains"][domain]["file"]["box_iou"]["median"] == pytest.approx(1.0)
 
 
 def test_raw_weights_are_a_different_model(tiny_checkpoint, speedplus_mini, evaluation, tmp_path):
@@ -65,7 +120,8 @@ def test_raw_weights_are_a_different_model(tiny_checkpoint, speedplus_mini, eval
     raw = read_table(tmp_path / "metrics.json")
     ema = read_table(evaluation / "metrics.json")
     assert raw["meta"]["weights"] == "model" and list(raw["domains"]) == ["lightbox"]
-    assert raw["domains"]["lightbox"]["E_R_deg"] != ema["domains"]["lightbox"]["E_R_deg"]
+    raw_row, ema_row = raw["domains"]["lightbox"]["truth"], ema["domains"]["lightbox"]["truth"]
+    assert raw_row["E_R_deg"] != ema_row["E_R_deg"]
     assert not (tmp_path / "report").exists()
 
 
@@ -79,13 +135,25 @@ def test_raw_weights_are_a_different_model(tiny_checkpoint, speedplus_mini, eval
         (["evaluate", "--checkpoint", "{ckpt}", "--data", "{root}", "--domains", "moon",
           "--out", "{tmp}/o"], "unknown split 'moon'"),
         (["submit", "--data", "{root}", "--out", "{tmp}/s.csv"], "submit needs --checkpoint"),
+        (["evaluate", "--checkpoint", "{ckpt}", "--data", "{root}", "--boxes", "file",
+          "--out", "{tmp}/o"], "--boxes file and --boxes-file FILE go together"),
+        (["submit", "--checkpoint", "{ckpt}", "--data", "{root}", "--boxes-file",
+          "{tmp}/none.csv", "--out", "{tmp}/s.csv"], "none.csv: boxes file not found"),
+        (["submit", "--predictions", "{truth_csv}", "--out", "{tmp}/s.csv"],
+         "cropped around oracle (truth) boxes from the test labels"),
     ],
-    ids=["no submission", "no checkpoint", "unknown domain", "submit without a source"],
+    ids=["no submission", "no checkpoint", "unknown domain", "submit without a source",
+         "boxes file missing", "no such boxes file", "truth rows"],
 )  # fmt: skip
 def test_user_mistakes_are_one_line_and_exit_2(
     argv, message, tmp_path, speedplus_mini, tiny_checkpoint, capsys
 ):
-    fill = {"tmp": tmp_path, "root": speedplus_mini, "ckpt": tiny_checkpoint}
+    truth_csv = tmp_path / "truth.csv"
+    ones = np.ones((6, 4)) / 2, np.ones((6, 3))
+    write_predictions_csv(truth_csv, [DomainPredictions(
+        "lightbox", [f"img{i}.jpg" for i in range(6)], np.arange(6), *ones, *ones)])  # fmt: skip
+    fill = {"tmp": tmp_path, "root": speedplus_mini, "ckpt": tiny_checkpoint,
+            "truth_csv": truth_csv}  # fmt: skip
     assert main([a.format(**fill) for a in argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and err[0].startswith(f"paidvit {argv[0]}: error:")
@@ -97,8 +165,8 @@ def test_mask_boxes_record_the_localisation(tiny_checkpoint, speedplus_mini, tmp
             "--out", str(tmp_path)]  # fmt: skip
     assert main(argv) == 0
     table = read_table(tmp_path / "metrics.json")
-    assert table["meta"]["box_source"].startswith("predicted (mask")
-    iou = table["domains"]["sunlamp"]["box_iou"]
+    assert list(table["sources"]) == ["mask"]
+    iou = table["domains"]["sunlamp"]["mask"]["box_iou"]
     assert 0.0 <= iou["median"] <= 1.0 and 0.0 <= iou["mean"] <= 1.0
     (pred,) = read_predictions_csv(tmp_path / "predictions.csv")
     assert pred.box_iou is not None and len(pred.box_iou) == 6
@@ -118,3 +186,19 @@ def test_report_command_rebuilds_from_the_recorded_checkpoint_and_data(evaluatio
     assert 'src="figures/lightbox_worst_maps.png"' in html
     overlays = sorted(p.name for p in (tmp_path / "report" / "figures").glob("*_overlay.png"))
     assert overlays == [f"lightbox_{kind}_overlay.png" for kind in ("best", "median", "worst")]
+
+
+def test_a_model_without_mask_head_has_only_oracle_boxes_unless_given_a_file(
+    speedplus_mini, tmp_path, capsys
+):
+    g0 = write_random_checkpoint(tmp_path / "g0.pt", "configs/g0.yaml", seed=1)
+    argv = ["--checkpoint", str(g0), "--data", str(speedplus_mini), "--no-progress"]
+    out = tmp_path / "eval"
+    assert main(["evaluate", *argv, "--domains", "lightbox", "--no-report", "--out", str(out)]) == 0
+    assert list(read_table(out / "metrics.json")["sources"]) == ["truth"]
+    capsys.readouterr()
+    assert main(["evaluate", *argv, "--boxes", "mask", "--out", str(out)]) == 2
+    assert "--boxes mask: this model has no mask head" in capsys.readouterr().err
+    assert main(["submit", *argv, "--out", str(tmp_path / "s.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no mask head" in err[0] and "--boxes-file boxes.csv" in err[0]

@@ -40,7 +40,9 @@ def _just_under(domain: str, n: int = 6) -> DomainPredictions:
 
 def test_thresholds_on_for_hil_off_for_synthetic_both_columns_present():
     lightbox, validation = _just_under("lightbox"), _just_under("synthetic/validation")
-    table = results_table([validation, lightbox])["domains"]
+    table = {
+        d: rows["truth"] for d, rows in results_table([validation, lightbox])["domains"].items()
+    }
     expected_raw = np.deg2rad(ROT_UNDER_DEG) + TRANS_UNDER
     for row in table.values():
         assert row["thresholds_on"]["S_pose"]["mean"] == 0.0
@@ -50,10 +52,33 @@ def test_thresholds_on_for_hil_off_for_synthetic_both_columns_present():
     assert table["lightbox"]["official_thresholds"]
     assert not table["synthetic/validation"]["official_thresholds"]
     md = to_markdown(results_table([validation, lightbox])).splitlines()
-    val_row = next(line for line in md if line.startswith("| synthetic/validation |"))
-    lb_row = next(line for line in md if line.startswith("| lightbox |"))
-    assert val_row.endswith(f"| {expected_raw:.4f} | off |")
-    assert lb_row.endswith("| 0.0000 | on |")
+    val_row = next(line for line in md if line.startswith("| synthetic/validation | truth |"))
+    lb_row = next(line for line in md if line.startswith("| lightbox | truth |"))
+    assert val_row.endswith(f"| {expected_raw:.4f} | – | off |")  # no box IoU for oracle boxes
+    assert lb_row.endswith("| 0.0000 | – | on |")
+
+
+def test_box_sources_sit_side_by_side_in_every_table(label_predictions, tmp_path):
+    own = [replace(p, box_source="mask", box_iou=np.full(len(p), 0.5), t_pred=p.t_pred * 1.1)
+           for p in label_predictions]  # fmt: skip
+    table = results_table([*label_predictions, *own])
+    assert list(table["sources"]) == ["truth", "mask"]
+    for by_source in table["domains"].values():
+        assert list(by_source) == ["truth", "mask"]
+        assert by_source["truth"]["E_t_m"] != by_source["mask"]["E_t_m"]
+    lines = to_markdown(table).splitlines()
+    assert lines[0].startswith("| domain | boxes | N |")
+    first = [line.split(" | ")[:2] for line in lines[2:6]]
+    assert first == [["| lightbox", "truth"], ["| lightbox", "mask"], ["| sunlamp", "truth"],
+                     ["| sunlamp", "mask"]]  # fmt: skip
+    assert lines[2].endswith("| – | on |") and lines[3].endswith("| 0.500 | on |")
+    assert any(line.startswith("Boxes: truth = oracle boxes") for line in lines)
+    on_off = [line for line in lines if line.startswith("| lightbox | mask |")]
+    assert len(on_off) == 2  # the headline table and the thresholds on/off table
+    back = read_predictions_csv(
+        write_predictions_csv(tmp_path / "p.csv", [*label_predictions, *own])
+    )
+    assert results_table(back)["domains"] == table["domains"]  # empty cells for truth's box_iou
 
 
 def test_tables_round_trip_through_json(tmp_path, label_predictions):
@@ -105,7 +130,7 @@ def test_predictions_csv_without_optional_columns(tmp_path, label_predictions):
     back = read_predictions_csv(write_predictions_csv(tmp_path / "p.csv", label_predictions))
     assert all(p.residual is None and p.logvar is None and p.box_iou is None for p in back)
     header = (tmp_path / "p.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["domain", "filename", "entry"] and "score" in header
+    assert header[:4] == ["domain", "boxes", "filename", "entry"] and "score" in header
 
 
 def test_predictions_csv_errors(tmp_path):

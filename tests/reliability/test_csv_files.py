@@ -200,7 +200,7 @@ def test_predictions_csv_cells_are_inert_in_a_spreadsheet(tmp_path):
 
     path = write_predictions_csv(tmp_path / "p.csv", [_predictions(HOSTILE_NAMES)])
     with path.open(newline="") as f:
-        cells = [row[1] for row in list(csv.reader(f))[1:]]
+        cells = [row[2] for row in list(csv.reader(f))[1:]]  # domain, boxes, filename
     assert len(cells) == len(HOSTILE_NAMES)
     assert not [c for c in cells if c[:1] in ("=", "+", "-", "@", "\t", "\r")]
     assert cells[0] == '\'=HYPERLINK("http://x")' and cells[6] == "''quoted.jpg"
@@ -227,7 +227,7 @@ def test_predictions_csv_reader_is_strict(tmp_path, cell, why):
     path = write_predictions_csv(tmp_path / "p.csv", [_predictions(["a.jpg", "b.jpg"])])
     lines = path.read_text().splitlines()
     fields = lines[2].split(",")
-    fields[3] = cell
+    fields[4] = cell  # domain, boxes, filename, entry, qw
     lines[2] = ",".join(fields)
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(UserError, match=rf"row 3: column 'qw' is {why}"):
@@ -285,7 +285,7 @@ def test_submit_refuses_nan_predictions_and_score_reads_its_own_submission(tmp_p
     records = open_speedplus(root).split("lightbox")
     q_gt = np.array([r.q_wxyz for r in records])
     pred = replace(perturbed("lightbox", q_gt, np.array([r.t_cam_obj_m for r in records]), 1),
-                   filenames=names)  # fmt: skip
+                   filenames=names, box_source="mask")  # fmt: skip  # a label-free source
     csv_path = write_predictions_csv(tmp_path / "predictions.csv", [pred])
     sub = tmp_path / "submission.csv"
     code, err = _main(capsys, "submit", "--predictions", str(csv_path), "--out", str(sub))
@@ -294,14 +294,15 @@ def test_submit_refuses_nan_predictions_and_score_reads_its_own_submission(tmp_p
     assert code == 0, err
 
     text = csv_path.read_text().splitlines()
-    text[2] = text[2].replace(text[2].split(",")[3], "nan", 1)
+    text[2] = text[2].replace(text[2].split(",")[4], "nan", 1)
     csv_path.write_text("\n".join(text) + "\n")
     code, err = _main(capsys, "submit", "--predictions", str(csv_path), "--out", str(sub))
     assert code == 2 and err.count("\n") == 1 and "column 'qw' is not finite" in err
 
 
 def test_submit_refuses_a_name_the_kelvins_format_cannot_hold(tmp_path, capsys):
-    csv_path = write_predictions_csv(tmp_path / "p.csv", [_predictions(["a,b.jpg"])])
+    own_boxes = replace(_predictions(["a,b.jpg"]), box_source="mask")  # a label-free source
+    csv_path = write_predictions_csv(tmp_path / "p.csv", [own_boxes])
     code, err = _main(capsys, "submit", "--predictions", str(csv_path), "--out",
                       str(tmp_path / "s.csv"))  # fmt: skip
     assert code == 2 and err.count("\n") == 1 and "'a,b.jpg' cannot be written" in err

@@ -81,9 +81,10 @@ def evaluate_run(
     from ..train import load_model_from_checkpoint
     from ..train.runtime import resolve_device
 
-    options = EvalOptions(
-        domains=list(domains), device=device, report=False, gradcam=gradcam, progress=progress
-    )
+    options = EvalOptions(  # oracle boxes: the demo's tables compare with chance baselines
+        domains=list(domains), device=device, report=False, gradcam=gradcam, progress=progress,
+        boxes=["truth"],
+    )  # fmt: skip
     evaluation = evaluate_checkpoint(checkpoint, data_root, out_dir, options)
     model, cfg, _ = load_model_from_checkpoint(checkpoint, device=resolve_device(device))
     root = open_speedplus(data_root)

@@ -7,7 +7,10 @@ Modules (imported on first use, so ``paidvit --help`` stays quick):
 * :mod:`~paidvit.eval.tables` — per-domain E_t, E_R, S_t, S_R, S_pose with thresholds
   on and off; ``metrics.json`` and ``metrics.md``.
 * :mod:`~paidvit.eval.kelvins` — Kelvins submission writer and strict reader.
-* :mod:`~paidvit.eval.runner` — a model's predictions on a domain; optional box source.
+* :mod:`~paidvit.eval.boxes` — box sources: ``truth`` (oracle), ``mask`` (the model's
+  two-pass localisation), ``file`` (:mod:`~paidvit.eval.boxes_file`, a user's boxes).
+* :mod:`~paidvit.eval.unlabelled` — label-free poses of a domain's images (``submit``).
+* :mod:`~paidvit.eval.runner` — a model's predictions on a labelled domain, per box source.
 * :mod:`~paidvit.eval.figures`, :mod:`~paidvit.eval.gradcam`, :mod:`~paidvit.eval.report`
   — matplotlib figures, Grad-CAM of the pose output, the offline HTML report.
 * :mod:`~paidvit.eval.ablation` — the cumulative ablation table over G0..G3 runs.
@@ -29,8 +32,13 @@ _EXPORTS: dict[str, str] = {
     "read_table": "tables",
     "read_submission": "kelvins",
     "write_submission": "kelvins",
-    "BoxSource": "runner",
-    "EvalSettings": "runner",
+    "BoxSource": "boxes",
+    "label_free_source": "boxes",
+    "read_boxes_file": "boxes_file",
+    "EvalSettings": "unlabelled",
+    "PosePredictions": "unlabelled",
+    "predict_unlabelled": "unlabelled",
+    "predict_poses": "unlabelled",
     "predict_domain": "runner",
     "pose_gradcam": "gradcam",
     "build_report": "report",

@@ -13,7 +13,9 @@ and the table of the paper's form is written::
 
 | stage | adds | lightbox E_R (°) | lightbox E_t (m) | sunlamp E_R (°) | sunlamp E_t (m) |
 
-with domain means; ``ablation.json`` also holds every stage's full per-domain table.
+with domain means, every stage with the same box source (``--boxes``, default ``truth``:
+oracle boxes from the labels, the one source G0 without a mask head has), stated above
+the table and in ``ablation.json`` (which also holds every stage's full table).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any
 
 from ..config import Config, config_from_dict, config_to_dict, flatten_tree, load_config
 from ..errors import UserError
+from .boxes import DESCRIPTIONS, TRUTH
 from .evaluation import EvalOptions, checkpoint_identity, evaluate_checkpoint
 from .tables import markdown_table, read_table
 
@@ -126,11 +129,16 @@ def _trained_run(run_dir: Path, stage_cfg: Config, name: str) -> Path:
 
 
 def _stage_table(ckpt: Path, data_root: str, eval_dir: Path, options: EvalOptions):
-    """The stage's metrics table: reused when ``eval_dir`` already evaluated this checkpoint."""
+    """The stage's metrics table: reused when ``eval_dir`` already evaluated this checkpoint
+    with the box source asked for."""
     existing = eval_dir / "metrics.json"
     if existing.is_file():
-        table = read_table(existing)
-        if table.get("meta", {}).get("checkpoint_id") == checkpoint_identity(ckpt):
+        try:
+            table = read_table(existing)
+        except UserError:  # an older or broken file: evaluate again
+            table = {}
+        same = table.get("meta", {}).get("checkpoint_id") == checkpoint_identity(ckpt)
+        if same and all(b in table.get("sources", {}) for b in options.boxes or (TRUTH,)):
             logger.info("reusing the evaluation in %s", eval_dir)
             return table, [existing]
     result = evaluate_checkpoint(ckpt, data_root, eval_dir, options)
@@ -138,7 +146,9 @@ def _stage_table(ckpt: Path, data_root: str, eval_dir: Path, options: EvalOption
 
 
 def ablation_markdown(table: dict[str, Any]) -> str:
-    """The paper's table: one row per stage, E_R (°) and E_t (m) means on lightbox and sunlamp."""
+    """The paper's table: one row per stage, E_R (°) and E_t (m) means on lightbox and
+    sunlamp, after a line stating the box source."""
+    box = table.get("box_source", TRUTH)
     header = ["stage", "adds"]
     for d in TABLE_DOMAINS:
         header += [f"{d} E_R (°)", f"{d} E_t (m)"]
@@ -146,14 +156,16 @@ def ablation_markdown(table: dict[str, Any]) -> str:
     for stage in table["stages"]:
         row = [stage["stage"], stage["description"]]
         for d in TABLE_DOMAINS:
-            found = stage["metrics"]["domains"].get(d)
+            found = stage["metrics"]["domains"].get(d, {}).get(box)
             row += (
                 [f"{found['E_R_deg']['mean']:.3f}", f"{found['E_t_m']['mean']:.4f}"]
                 if found
                 else ["–", "–"]
             )
         rows.append(row)
-    return markdown_table(header, rows) + "\n"
+    words = table.get("box_words") or DESCRIPTIONS.get(box, box)
+    note = f"Box source of every stage: {box}, {words}. Domain means."
+    return note + "\n\n" + markdown_table(header, rows) + "\n"
 
 
 def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) -> AblationResult:
@@ -164,6 +176,9 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
             f"{len(options.configs)} --configs; give one per config"
         )
     out_dir = Path(out_dir)
+    boxes = list(options.eval.boxes or (TRUTH,))
+    if len(boxes) != 1:
+        raise UserError(f"ablate compares the stages with one box source, got {boxes}")
     overrides = [*options.overrides, f"data.root={data_root}"]
     stages, paths = [], []
     for i, config in enumerate(options.configs):
@@ -173,8 +188,11 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
             ckpt = _reused_run(Path(options.runs[i]), config, stage_cfg, options.checkpoint_name)
         else:
             ckpt = _trained_run(out_dir / "runs" / name.lower(), stage_cfg, options.checkpoint_name)
-        eval_options = replace(options.eval, domains=options.domains)
-        metrics, written = _stage_table(ckpt, data_root, out_dir / name.lower(), eval_options)
+        eval_options = replace(options.eval, domains=options.domains, boxes=boxes)
+        try:
+            metrics, written = _stage_table(ckpt, data_root, out_dir / name.lower(), eval_options)
+        except UserError as exc:
+            raise UserError(f"{name} ({config}): {exc}") from None
         paths += written
         stages.append(
             {
@@ -185,7 +203,9 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
                 "metrics": metrics,
             }
         )
-    table = {"stages": stages}  # each: stage, config, description, checkpoint, metrics
+    words = stages[-1]["metrics"]["sources"].get(boxes[0]) if stages else None
+    table = {"box_source": boxes[0], "box_words": words, "stages": stages}
+    # each stage: stage, config, description, checkpoint, metrics
     markdown = ablation_markdown(table)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "ablation.json").write_text(json.dumps(table, indent=2) + "\n")

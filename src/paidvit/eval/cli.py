@@ -1,9 +1,11 @@
 """``paidvit evaluate | submit | score | report | ablate``.
 
-* ``evaluate --checkpoint CKPT --data ROOT [--domains ...] --out DIR``: tables, per-image
-  predictions and the HTML report (EMA weights unless ``--raw-weights``).
-* ``submit --checkpoint CKPT --data ROOT --out submission.csv`` (or ``--predictions
-  DIR/predictions.csv``): the Kelvins submission of the lightbox and sunlamp images.
+* ``evaluate --checkpoint CKPT --data ROOT [--domains ...] [--boxes SRC] [--boxes-file F]
+  --out DIR``: tables with the oracle ``truth`` boxes and the model's own boxes side by
+  side, per-image predictions and the HTML report (EMA weights unless ``--raw-weights``).
+* ``submit --checkpoint CKPT --data ROOT [--boxes-file F] --out submission.csv`` (or
+  ``--predictions DIR/predictions.csv``): the Kelvins submission of the lightbox and
+  sunlamp images, made without opening their label files.
 * ``score --submission CSV --data ROOT [--out DIR]``: validate a submission strictly and
   print its per-domain table.
 * ``report --eval DIR --checkpoint CKPT --data ROOT``: rebuild the HTML report of an
@@ -50,12 +52,13 @@ def _add_model_options(p: argparse.ArgumentParser, required: bool = True) -> Non
 
 def _options(
     args: argparse.Namespace, domains: list[str] | None = None, report: bool = False,
-    boxes: str = "truth",
+    boxes: list[str] | None = None,
 ) -> EvalOptions:  # fmt: skip
     """The evaluation options of a command's arguments."""
     from .evaluation import EvalOptions
 
     return EvalOptions(
+        boxes_file=getattr(args, "boxes_file", None),
         domains=domains,
         use_ema=not args.raw_weights,
         device=args.device,
@@ -65,6 +68,17 @@ def _options(
         gradcam=not getattr(args, "no_gradcam", False),
         progress=not args.no_progress,
         boxes=boxes,
+    )
+
+
+def _add_boxes_options(p: argparse.ArgumentParser, choices: tuple[str, ...], help: str) -> None:
+    p.add_argument("--boxes", default=None, choices=choices, help=help)
+    p.add_argument(
+        "--boxes-file",
+        default=None,
+        metavar="CSV",
+        help="a boxes file: category,filename,x1,y1,x2,y2 per image, no header (the 'file' "
+        "source; validated strictly)",
     )
 
 
@@ -78,33 +92,74 @@ def _evaluate(args: argparse.Namespace) -> int:
     from .evaluation import evaluate_checkpoint
     from .tables import to_markdown
 
-    options = _options(args, args.domains, report=not args.no_report, boxes=args.boxes)
+    boxes = None if args.boxes is None else [args.boxes]
+    options = _options(args, args.domains, report=not args.no_report, boxes=boxes)
     result = evaluate_checkpoint(args.checkpoint, args.data, args.out, options)
     print(to_markdown(result.table), end="")
     _print_paths(result.paths)
     return 0
 
 
+def _label_free_predictions(args: argparse.Namespace) -> list:
+    """The lightbox and sunlamp poses of the checkpoint, from label-free boxes."""
+    import logging
+
+    from ..data import open_speedplus
+    from ..data.unlabelled import images_folder
+    from ..errors import UserError
+    from ..train import load_model_from_checkpoint
+    from ..train.runtime import resolve_device
+    from .evaluation import checkpoint_file
+    from .unlabelled import EvalSettings, predict_unlabelled
+
+    root = open_speedplus(args.data)
+    domains = [d for d in DEFAULT_HIL if images_folder(root, d).is_dir()]
+    if not domains:
+        raise UserError(f"{root.root}: no lightbox/images or sunlamp/images folder to submit")
+    for missing in sorted(set(DEFAULT_HIL) - set(domains)):
+        logging.getLogger(__name__).warning("%s: no images folder, not in the submission", missing)
+    device = resolve_device(args.device)
+    model, cfg, _ = load_model_from_checkpoint(
+        checkpoint_file(args.checkpoint), use_ema=not args.raw_weights, device=device
+    )
+    source = args.boxes or ("file" if args.boxes_file else "mask")
+    settings = EvalSettings(device, args.batch_size or cfg.eval.batch_size,
+                            progress=not args.no_progress)  # fmt: skip
+    return predict_unlabelled(model, cfg, root, domains, settings, source, args.boxes_file)
+
+
+def _submission_rows(path: str, boxes: str | None) -> list:
+    """The lightbox/sunlamp predictions of one label-free box source of a predictions.csv."""
+    from ..errors import UserError
+    from .predictions import read_predictions_csv
+
+    predictions = [p for p in read_predictions_csv(path) if p.domain in DEFAULT_HIL]
+    sources = [s for s in dict.fromkeys(p.box_source for p in predictions) if s != "truth"]
+    if boxes is None and len(sources) > 1:
+        raise UserError(f"{path}: rows of the box sources {sources}; choose one with --boxes")
+    chosen = boxes or (sources[0] if sources else None)
+    if chosen is None:
+        raise UserError(
+            f"{path}: every lightbox/sunlamp row was cropped around oracle (truth) boxes from "
+            "the test labels, which a submission must not use; evaluate with the model's own "
+            "boxes (--boxes mask, or --boxes-file), or submit --checkpoint CKPT --data ROOT"
+        )
+    return [p for p in predictions if p.box_source == chosen]
+
+
 def _submit(args: argparse.Namespace) -> int:
     from ..errors import UserError
     from .kelvins import write_submission
-    from .predictions import read_predictions_csv
 
     if args.predictions:
-        predictions = read_predictions_csv(args.predictions)
+        predictions = _submission_rows(args.predictions, args.boxes)
     elif args.checkpoint and args.data:
-        import tempfile
-
-        from .evaluation import evaluate_checkpoint
-
-        with tempfile.TemporaryDirectory() as tmp:
-            options = _options(args, list(DEFAULT_HIL), report=False)
-            predictions = evaluate_checkpoint(args.checkpoint, args.data, tmp, options).predictions
+        predictions = _label_free_predictions(args)
     else:
         raise UserError("submit needs --checkpoint and --data, or --predictions")
     path = write_submission(args.out, predictions)
     counts = ", ".join(f"{p.domain} {len(p)}" for p in predictions if p.domain in DEFAULT_HIL)
-    print(f"{counts} images")
+    print(f"{counts} images ({predictions[0].box_source} boxes; no label file read)")
     _print_paths([path])
     return 0
 
@@ -165,7 +220,7 @@ def _ablate(args: argparse.Namespace) -> int:
         overrides=args.overrides,
         domains=args.domains,
         checkpoint_name=args.checkpoint_name,
-        eval=_options(args, args.domains, report=args.report),
+        eval=_options(args, args.domains, report=args.report, boxes=[args.boxes]),
     )
     result = run_ablation(args.data, args.out, options)
     print(result.markdown, end="")
@@ -184,12 +239,12 @@ def _register_evaluate(subparsers: argparse._SubParsersAction) -> None:
         help="validation, lightbox, sunlamp (default: those of eval.domains that exist)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--boxes",
-        default="truth",
-        choices=("truth", "mask"),
-        help="crop around the ground-truth box (default) or the box the model's mask head "
-        "finds on the whole image (detector-free two-pass localisation; adds box IoU)",
+    _add_boxes_options(
+        p,
+        ("truth", "mask", "file"),
+        "evaluate one box source only: truth (oracle boxes from the labels), mask (the "
+        "model's own two-pass localisation) or file (--boxes-file); default: truth and the "
+        "model's own (mask, or file with --boxes-file) side by side",
     )
     p.add_argument("--no-report", action="store_true", help="skip the HTML report")
     p.add_argument("--no-gradcam", action="store_true", help="report without Grad-CAM maps")
@@ -197,9 +252,18 @@ def _register_evaluate(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _register_submit_score(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("submit", help="write a Kelvins submission CSV")
+    p = subparsers.add_parser(
+        "submit", help="write a Kelvins submission CSV (never reads the test labels)"
+    )
     p.add_argument("--predictions", metavar="CSV", help="an evaluation's predictions.csv")
     _add_model_options(p, required=False)
+    _add_boxes_options(
+        p,
+        ("mask", "file"),
+        "where the crops' boxes come from: mask (the model's two-pass localisation; the "
+        "default) or file (--boxes-file, the default when given); with --predictions, which "
+        "rows to take",
+    )
     p.add_argument("--out", required=True, metavar="CSV", help="the submission file to write")
     p.set_defaults(func=_submit)
     p = subparsers.add_parser("score", help="validate and score a Kelvins submission")
@@ -241,6 +305,14 @@ def _register_report_ablate(subparsers: argparse._SubParsersAction) -> None:
         help="which checkpoint of each run to evaluate (default: last)",
     )
     p.add_argument("--report", action="store_true", help="also write each stage's HTML report")
+    p.add_argument(
+        "--boxes",
+        default="truth",
+        choices=("truth", "mask", "file"),
+        help="the box source of every stage (default truth: oracle boxes from the labels, the "
+        "only one G0 without a mask head can use; the table states it)",
+    )
+    p.add_argument("--boxes-file", default=None, metavar="CSV", help="boxes for --boxes file")
     p.add_argument("--raw-weights", action="store_true", help="evaluate the raw weights")
     p.add_argument("--device", default="auto")
     p.add_argument("--batch-size", type=int, default=None)

@@ -1,10 +1,15 @@
-"""One evaluation of a checkpoint: predictions, tables, predictions file and report.
+"""One evaluation of a checkpoint: predictions per box source, tables, predictions file, report.
 
 :func:`evaluate_checkpoint` is what ``paidvit evaluate`` and ``paidvit ablate`` run::
 
-    OUT/metrics.json, OUT/metrics.md    per-domain tables (thresholds on and off)
-    OUT/predictions.csv                 one row per image
+    OUT/metrics.json, OUT/metrics.md    per-domain tables, one row per box source
+    OUT/predictions.csv                 one row per image and box source
     OUT/report/index.html (+ figures/)  the HTML report (unless report=False)
+
+By default every domain is evaluated with two box sources side by side
+(:mod:`paidvit.eval.boxes`): ``truth`` (oracle boxes from the labels, labelled as such)
+and the model's own two-pass boxes ``mask`` when it has a mask head (or a boxes file's
+boxes, ``file``, when one is given).
 """
 
 from __future__ import annotations
@@ -21,8 +26,9 @@ from ..data import SpeedPlusRoot, open_speedplus
 from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..models import PaidViT
+from .boxes import TRUTH, BoxSource, check_box_sources, default_box_sources, label_free_source
 from .predictions import DomainPredictions, check_poses, write_predictions_csv
-from .runner import BoxSource, EvalSettings, predict_domain
+from .runner import EvalSettings, predict_domain
 from .tables import results_table, write_tables
 
 logger = logging.getLogger(__name__)
@@ -40,15 +46,19 @@ class EvalOptions:
     report: bool = True
     gradcam: bool = True
     progress: bool = True
-    boxes: str = "truth"
-    """``truth`` (ground-truth boxes) or ``mask`` (the model's own two-pass localisation)."""
+    boxes: Sequence[str] | None = None
+    """Box sources (``truth``, ``mask``, ``file``); None: ``truth`` and the model's own
+    (``mask`` with a mask head, ``file`` with ``boxes_file``)."""
+    boxes_file: str | Path | None = None
+    """A boxes file (:mod:`paidvit.eval.boxes_file`) for the ``file`` source."""
     box_source: BoxSource | None = None
-    """Any other box source (wins over ``boxes``)."""
+    """Any other box source: evaluated alone (wins over ``boxes``)."""
 
 
 @dataclass
 class Evaluation:
-    """The result: the table (as in ``metrics.json``), the predictions and every file written."""
+    """The result: the table (as in ``metrics.json``), the predictions of every box source
+    (``DomainPredictions.box_source``) and every file written."""
 
     table: dict[str, Any]
     predictions: list[DomainPredictions]
@@ -87,24 +97,53 @@ def checkpoint_file(path: str | Path) -> Path:
     return path / "checkpoints" / "last.pt" if path.is_dir() else path
 
 
-BOX_CHOICES: tuple[str, ...] = ("truth", "mask")
+def make_box_sources(
+    model: PaidViT, cfg: Config, root: SpeedPlusRoot, domains: Sequence[str], options: EvalOptions
+) -> list[tuple[str, BoxSource | None]]:
+    """``(name, source)`` of every box source to evaluate; the source is None for ``truth``.
+
+    Raises :class:`UserError` for a source the model or the options cannot give, or a
+    boxes file that does not match the domains' labelled images.
+    """
+    if options.box_source is not None:
+        return [(options.box_source.name, options.box_source)]
+    names = list(options.boxes or default_box_sources(model, options.boxes_file))
+    check_box_sources(names, model, options.boxes_file)
+    sources: list[tuple[str, BoxSource | None]] = []
+    for name in dict.fromkeys(names):
+        if name == TRUTH:
+            sources.append((TRUTH, None))
+            continue
+        images = {d: [r.filename for r in root.split(d)] for d in domains}
+        folders = {d: str(root.label_file(d)) for d in domains}
+        source = label_free_source(name, model, cfg, images, root.camera.image_size,
+                                   options.boxes_file, folders)  # fmt: skip
+        sources.append((name, source))
+    return sources
 
 
-def make_box_source(model: PaidViT, cfg: Config, options: EvalOptions) -> BoxSource | None:
-    """``options.box_source``, the mask-head localiser for ``boxes="mask"``, or None (truth)."""
-    if options.box_source is not None or options.boxes == "truth":
-        return options.box_source
-    if options.boxes != "mask":
-        raise UserError(f"--boxes must be one of {list(BOX_CHOICES)}, got {options.boxes!r}")
-    from ..inference import InputSpec, MaskBoxSource
-
-    return MaskBoxSource(model, InputSpec.from_model_config(cfg.model))
+def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, device, seconds: float):
+    return {
+        "checkpoint": str(ckpt_path),
+        "checkpoint_id": checkpoint_identity(ckpt_path),
+        "weights": extra["weights"],
+        "step": (extra.get("progress") or {}).get("step"),
+        "data": str(Path(data_root).resolve()),
+        "backbone": cfg.model.backbone.name,
+        "img_size": cfg.model.backbone.img_size,
+        "nll": cfg.model.nll,
+        "paidvit_version": extra.get("paidvit_version"),
+        "git_sha": extra.get("git_sha"),
+        "device": str(device),
+        "predict_seconds": round(seconds, 2),
+    }
 
 
 def evaluate_checkpoint(
     checkpoint: str | Path, data_root: str | Path, out_dir: str | Path, options: EvalOptions
 ) -> Evaluation:
-    """Evaluate ``checkpoint`` on ``data_root``'s domains; write tables, predictions, report."""
+    """Evaluate ``checkpoint`` on ``data_root``'s domains with every box source of
+    ``options``; write tables, predictions and the report."""
     from ..train import load_model_from_checkpoint
     from ..train.runtime import resolve_device
 
@@ -117,7 +156,7 @@ def evaluate_checkpoint(
         ckpt_path, use_ema=options.use_ema, device=device
     )
     domains = resolve_domains(root, options.domains, cfg.eval.domains)
-    box_source = make_box_source(model, cfg, options)
+    sources = make_box_sources(model, cfg, root, domains, options)
     settings = EvalSettings(
         device=device,
         batch_size=options.batch_size or cfg.eval.batch_size,
@@ -125,28 +164,16 @@ def evaluate_checkpoint(
         progress=options.progress,
     )
     start = time.perf_counter()
-    predictions = [predict_domain(model, cfg, root, d, settings, box_source) for d in domains]
+    predictions = [predict_domain(model, cfg, root, d, settings, source)
+                   for _, source in sources for d in domains]  # fmt: skip
     for p in predictions:
         try:
             check_poses(p)
         except UserError as exc:
             raise UserError(f"{ckpt_path}: the model's prediction is unusable: {exc}") from None
-    meta = {
-        "checkpoint": str(ckpt_path),
-        "checkpoint_id": checkpoint_identity(ckpt_path),
-        "weights": extra["weights"],
-        "step": (extra.get("progress") or {}).get("step"),
-        "data": str(Path(data_root).resolve()),
-        "backbone": cfg.model.backbone.name,
-        "img_size": cfg.model.backbone.img_size,
-        "nll": cfg.model.nll,
-        "box_source": box_source.name if box_source else "ground truth",
-        "paidvit_version": extra.get("paidvit_version"),
-        "git_sha": extra.get("git_sha"),
-        "device": str(device),
-        "predict_seconds": round(time.perf_counter() - start, 2),
-    }
-    table = results_table(predictions, meta)
+    meta = _meta(ckpt_path, extra, cfg, data_root, device, time.perf_counter() - start)
+    descriptions = {name: getattr(s, "description", name) for name, s in sources if s}
+    table = results_table(predictions, meta, descriptions)
     out_dir = Path(out_dir)
     paths = write_tables(table, out_dir)
     paths.append(write_predictions_csv(out_dir / "predictions.csv", predictions))
@@ -154,6 +181,13 @@ def evaluate_checkpoint(
         report = write_report(model, cfg, root, table, predictions, out_dir / "report", options)
         paths += [report, report.parent / "figures"]
     return Evaluation(table, predictions, paths)
+
+
+def report_source(predictions: Sequence[DomainPredictions]) -> str:
+    """The box source the report's figures and cases show: the model's own (the first
+    that is not ``truth``) when evaluated, else ``truth``."""
+    names = list(dict.fromkeys(p.box_source for p in predictions))
+    return next((n for n in names if n != TRUTH), names[0] if names else TRUTH)
 
 
 def write_report(
@@ -167,6 +201,7 @@ def write_report(
 ) -> Path:
     """The HTML report with the best/median/worst cases of every domain; returns its path.
 
+    Figures and cases use one box source (:func:`report_source`), named on the page.
     ``model`` is on ``options.device``; ``options.gradcam`` and ``options.progress`` apply.
     """
     from ..train.runtime import resolve_device
@@ -174,10 +209,12 @@ def write_report(
     from .report import build_report
 
     device = resolve_device(options.device)
+    source = report_source(predictions)
+    shown = [p for p in predictions if p.box_source == source]
     cases = [
         c
-        for p in predictions
+        for p in shown
         if len(p)
         for c in collect_cases(model, cfg, root, p, device, options.gradcam)
     ]
-    return build_report(out_dir, table, predictions, cases, options.progress)
+    return build_report(out_dir, table, shown, cases, options.progress, source)

@@ -23,9 +23,10 @@ not to a spreadsheet; ``predictions.csv`` is the human-facing file).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -124,26 +125,39 @@ def _parse_line(text: str, line: int) -> tuple[SubmissionRow | None, str | None]
     return SubmissionRow(category, filename, q, t, line), None  # type: ignore[arg-type]
 
 
-def parse_submission(path: str | Path) -> tuple[list[SubmissionRow], list[str]]:
-    """All well-formed rows of a submission file and one message per malformed line."""
-    path = Path(path)
+def parse_lines(
+    path: Path, kind: str, empty: str, parse_line: Callable[[str, int], tuple[Any, str | None]]
+) -> tuple[list[Any], list[str]]:
+    """The strict line reader of headerless CSVs (submissions, boxes files).
+
+    UTF-8 (a byte-order mark allowed), any line ends; ``parse_line(text, line_number)``
+    gives ``(row, None)`` or ``(None, problem)``. Returns every well-formed row and one
+    message per malformed line (``empty`` for an empty file). Raises :class:`UserError`
+    for a missing or undecodable file (``kind`` names it).
+    """
     if not path.is_file():
-        raise UserError(f"{path}: submission file not found")
+        raise UserError(f"{path}: {kind} file not found")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise UserError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     lines = text.splitlines()
     if not lines:
-        return [], ["empty file (expected one line per lightbox and sunlamp image)"]
+        return [], [empty]
     rows, problems = [], []
     for number, line_text in enumerate(lines, start=1):
-        row, problem = _parse_line(line_text, number)
+        row, problem = parse_line(line_text, number)
         if row is not None:
             rows.append(row)
         else:
             problems.append(problem)
     return rows, problems
+
+
+def parse_submission(path: str | Path) -> tuple[list[SubmissionRow], list[str]]:
+    """All well-formed rows of a submission file and one message per malformed line."""
+    empty = "empty file (expected one line per lightbox and sunlamp image)"
+    return parse_lines(Path(path), "submission", empty, _parse_line)
 
 
 def match_labels(
@@ -207,6 +221,7 @@ def _domain_predictions(
         t_pred=np.array([row.t_m for row in rows], dtype=np.float64),
         q_gt=np.array([r.q_wxyz for r in records], dtype=np.float64),
         t_gt=np.array([r.t_cam_obj_m for r in records], dtype=np.float64),
+        box_source="submission",
     )
 
 

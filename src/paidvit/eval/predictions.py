@@ -7,7 +7,8 @@ when the run produced them, the pose-head residuals and log-variances (for the
 from :func:`paidvit.metrics.speed_score`; the official thresholds are applied on the
 hardware-in-the-loop domains (lightbox, sunlamp) and not on synthetic validation.
 
-``predictions.csv`` has a header and one row per image: ``domain, filename, entry``, the
+``predictions.csv`` has a header and one row per image and box source: ``domain, boxes
+(the box source: truth, mask, file), filename, entry``, the
 prediction ``qw..qz, tx..tz``, the label ``qw_gt..tz_gt``, the errors ``E_t_m, E_R_deg``
 and the official-rule ``e_t, e_q, score`` of the domain's protocol, then the optional
 column groups ``box_iou``, ``res_*`` and ``logvar_*``. Floats are written with Python's
@@ -57,6 +58,8 @@ class DomainPredictions:
         residual: ``(N, 9)`` pose-head output minus its crop target, or None.
         logvar: ``(N, 9)`` predicted log-variances of the pose-head outputs, or None.
         box_iou: ``(N,)`` IoU of the crop's source box with the ground-truth box, or None.
+        box_source: where the crops' boxes came from (:mod:`paidvit.eval.boxes`): ``truth``
+            (oracle boxes from the labels), ``mask``, ``file``, or ``submission``.
     """
 
     domain: str
@@ -69,6 +72,7 @@ class DomainPredictions:
     residual: np.ndarray | None = None
     logvar: np.ndarray | None = None
     box_iou: np.ndarray | None = None
+    box_source: str = "truth"
 
     def __len__(self) -> int:
         return len(self.filenames)
@@ -105,17 +109,19 @@ def concat_predictions(parts: Iterable[DomainPredictions]) -> DomainPredictions:
         residual=cat("residual"),
         logvar=cat("logvar"),
         box_iou=cat("box_iou"),
+        box_source=parts[0].box_source,
     )
 
 
-def _columns(pred: DomainPredictions) -> list[str]:
-    cols = ["domain", "filename", "entry", *_POSE_COLUMNS, *_ERROR_COLUMNS]
-    if pred.box_iou is not None:
-        cols.append("box_iou")
-    if pred.residual is not None:
-        cols.extend(_RES_COLUMNS)
-    if pred.logvar is not None:
-        cols.extend(_LOGVAR_COLUMNS)
+_OPTIONAL = (("box_iou", ("box_iou",)), ("residual", _RES_COLUMNS), ("logvar", _LOGVAR_COLUMNS))
+"""Optional column groups: the field and its columns (empty cells where a domain lacks it)."""
+
+
+def _columns(predictions: list[DomainPredictions]) -> list[str]:
+    cols = ["domain", "boxes", "filename", "entry", *_POSE_COLUMNS, *_ERROR_COLUMNS]
+    for name, group in _OPTIONAL:
+        if any(getattr(p, name) is not None for p in predictions):
+            cols.extend(group)
     return cols
 
 
@@ -140,26 +146,32 @@ def check_poses(pred: DomainPredictions) -> None:
     _first_bad_cell(pred, table, _POSE_COLUMNS)
 
 
-def _rows(pred: DomainPredictions) -> Iterable[list[object]]:
-    """The CSV rows of one domain (text cells neutralised, numbers checked finite)."""
+def _rows(pred: DomainPredictions, columns: list[str]) -> Iterable[list[object]]:
+    """The CSV rows of one domain and box source (text cells neutralised, numbers checked
+    finite; an optional column group these predictions lack is left empty)."""
     check_poses(pred)
     s = pred.scores()
     numeric = [pred.q_pred, pred.t_pred, pred.q_gt, pred.t_gt]
     numeric += [a[:, None] for a in (s.E_t_m, s.E_R_deg, s.e_t, s.e_q, s.score)]
-    numeric += [
-        a[:, None] if a.ndim == 1 else a
-        for a in (pred.box_iou, pred.residual, pred.logvar)
-        if a is not None
-    ]
+    present = [True] * sum(a.shape[1] for a in numeric)
+    for name, group in _OPTIONAL:
+        if group[0] in columns:
+            a = getattr(pred, name)
+            numeric.append(np.zeros((len(pred), len(group))) if a is None
+                           else a.reshape(len(pred), len(group)))  # fmt: skip
+            present += [a is not None] * len(group)
     table = np.concatenate(numeric, axis=1).astype(np.float64)
-    _first_bad_cell(pred, table, _columns(pred)[3:])
+    _first_bad_cell(pred, table, columns[4:])
     for name, entry, values in zip(pred.filenames, pred.entries, table, strict=True):
-        cells = [neutralise(pred.domain), neutralise(name), str(int(entry))]
-        yield [*cells, *(format_number(v) for v in values)]
+        cells = [neutralise(pred.domain), neutralise(pred.box_source), neutralise(name),
+                 str(int(entry))]  # fmt: skip
+        numbers = (format_number(v) if p else "" for v, p in zip(values, present, strict=True))
+        yield [*cells, *numbers]
 
 
 def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredictions]) -> Path:
-    """Write every domain's per-image rows to one CSV (header from the first domain).
+    """Write every domain's and box source's per-image rows to one CSV (an optional column
+    group that some of them lack is left empty in their rows).
 
     Text cells are quoted as CSV needs and neutralised against spreadsheet formulas
     (:mod:`paidvit.eval.csv_text`); a non-finite value is refused (:class:`UserError`
@@ -167,13 +179,11 @@ def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredicti
     """
     path = Path(path)
     predictions = list(predictions)
-    columns = _columns(predictions[0]) if predictions else ["domain", "filename", "entry"]
+    columns = _columns(predictions)
     rows = []
     for pred in predictions:
-        if _columns(pred) != columns:
-            raise ValueError(f"{pred.domain}: predictions carry other optional columns")
         try:
-            rows.extend(_rows(pred))
+            rows.extend(_rows(pred, columns))
         except UserError as exc:
             raise UserError(f"{path}: refusing to write {exc}") from None
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -217,10 +227,12 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
     missing = [c for c in ("domain", "filename", "entry", *_POSE_COLUMNS) if c not in header]
     if missing:
         raise UserError(f"{path}: not a paidvit predictions file (no column {missing[0]!r})")
-    by_domain: dict[str, list[dict[str, str]]] = {}
-    for row in rows:
-        by_domain.setdefault(restore(row["domain"] or ""), []).append(row)
-    return [_domain_rows(domain, group, header, path) for domain, group in by_domain.items()]
+    by_domain: dict[tuple[str, str], list[dict[str, str]]] = {}
+    for row in rows:  # no boxes column (older paidvit): mask boxes had a box_iou column
+        source = restore(row.get("boxes") or "") or ("mask" if "box_iou" in header else "truth")
+        by_domain.setdefault((restore(row["domain"] or ""), source), []).append(row)
+    return [_domain_rows(domain, source, group, header, path)
+            for (domain, source), group in by_domain.items()]  # fmt: skip
 
 
 def _entries(group: list[dict[str, str]], path: Path) -> np.ndarray:
@@ -233,15 +245,18 @@ def _entries(group: list[dict[str, str]], path: Path) -> np.ndarray:
 
 
 def _domain_rows(
-    domain: str, group: list[dict[str, str]], header: tuple[str, ...], path: Path
+    domain: str, source: str, group: list[dict[str, str]], header: tuple[str, ...], path: Path
 ) -> DomainPredictions:
-    """One domain's rows of a predictions file (numbers strict, quaternions non-zero)."""
+    """One domain's rows of one box source (numbers strict, quaternions non-zero; an
+    optional column group left empty in every row is absent)."""
     poses = _float_block(group, _POSE_COLUMNS, path)
     _check_quaternions(poses[:, 0:4], group, path)
     _check_quaternions(poses[:, 7:11], group, path)
 
     def optional(names: tuple[str, ...]) -> np.ndarray | None:
-        return _float_block(group, names, path) if names[0] in header else None
+        if names[0] not in header or all(not r[names[0]] for r in group):
+            return None
+        return _float_block(group, names, path)
 
     iou = optional(("box_iou",))
     return DomainPredictions(
@@ -255,4 +270,5 @@ def _domain_rows(
         residual=optional(_RES_COLUMNS),
         logvar=optional(_LOGVAR_COLUMNS),
         box_iou=None if iou is None else iou[:, 0],
+        box_source=source,
     )

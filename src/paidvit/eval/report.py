@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 from . import figures
 from .cases import Case
 from .predictions import DomainPredictions
-from .tables import THRESHOLD_NOTE, table_cells
+from .tables import THRESHOLD_NOTE, sources_note, table_cells
 
 HIDDEN_META: tuple[str, ...] = ("checkpoint_id",)
 """Metadata kept in metrics.json but not shown on the page."""
@@ -97,6 +97,15 @@ def _global_figures(predictions: Sequence[DomainPredictions], fig_dir: Path) -> 
     return html_blocks
 
 
+def _source_note(table: Mapping[str, Any], source: str | None) -> list[str]:
+    if source is None:
+        return []
+    words = table.get("sources", {}).get(source, source)
+    text = (f"Figures and example images below: {source} boxes ({words}); the example "
+            "crops are the ground-truth-box crops.")  # fmt: skip
+    return [f'<p class="note">{html.escape(text)}</p>']
+
+
 def _case_blocks(cases: Sequence[Case], fig_dir: Path, progress: bool) -> list[str]:
     blocks: list[str] = []
     domain = None
@@ -132,8 +141,12 @@ def build_report(
     predictions: Sequence[DomainPredictions],
     cases: Sequence[Case] = (),
     progress: bool = True,
+    source: str | None = None,
 ) -> Path:
-    """Write ``out_dir/index.html`` and its ``figures/``; returns the HTML path."""
+    """Write ``out_dir/index.html`` and its ``figures/``; returns the HTML path.
+
+    ``predictions`` and ``cases`` are those of one box source, ``source`` (named on the
+    page); the tables show every source of ``table``."""
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -148,8 +161,9 @@ def build_report(
         ),
         "<h2>Results per domain</h2>",
         _html_table(*headline),
-        f'<p class="note">{html.escape(THRESHOLD_NOTE)}</p>',
+        f'<p class="note">{html.escape(sources_note(table))} {html.escape(THRESHOLD_NOTE)}</p>',
         _html_table(*on_off),
+        *_source_note(table, source),
         *_global_figures(predictions, fig_dir),
         *_case_blocks(cases, fig_dir, progress),
     ]

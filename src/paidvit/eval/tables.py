@@ -1,12 +1,14 @@
 """Per-domain result tables: physical errors and the official score, as JSON and Markdown.
 
-For each domain: the count, ``E_t`` (m) and ``E_R`` (°) means and medians, and the
-official score terms ``S_t`` (= e_t), ``S_R`` (= e_q, radians) and ``S_pose`` (= S_t + S_R)
-both with the official zeroing thresholds and without them. The headline columns use the
-domain's protocol (thresholds on for lightbox and sunlamp, off for synthetic
-validation); the other column is in the JSON and in the second Markdown table. Every
-number comes from :func:`paidvit.metrics.speed_score` through
-:meth:`DomainPredictions.scores`.
+One row per domain and box source (:mod:`paidvit.eval.boxes`: ``truth`` oracle boxes,
+the model's own ``mask`` boxes, a boxes ``file``, or ``submission`` for a scored file),
+the sources side by side. For each row: the count, ``E_t`` (m) and ``E_R`` (°) means
+and medians, and the official score terms ``S_t`` (= e_t), ``S_R`` (= e_q, radians)
+and ``S_pose`` (= S_t + S_R) both with the official zeroing thresholds and without
+them. The headline columns use the domain's protocol (thresholds on for lightbox and
+sunlamp, off for synthetic validation); the other column is in the JSON and in the
+second Markdown table. Every number comes from :func:`paidvit.metrics.speed_score`
+through :meth:`DomainPredictions.scores`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from ..constants import ROTATION_ERROR_THRESHOLD_DEG, TRANSLATION_ERROR_THRESHOLD
 from ..errors import UserError
 from ..metrics import PoseScores
+from .boxes import DESCRIPTIONS
 from .predictions import DomainPredictions, official_thresholds
 
 SCORE_TERMS: dict[str, str] = {"S_t": "e_t", "S_R": "e_q", "S_pose": "score"}
@@ -56,11 +59,26 @@ def domain_table(pred: DomainPredictions) -> dict[str, Any]:
 
 
 def results_table(
-    predictions: Iterable[DomainPredictions], meta: Mapping[str, Any] | None = None
+    predictions: Iterable[DomainPredictions],
+    meta: Mapping[str, Any] | None = None,
+    descriptions: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
-    """``{"domains": {name: domain_table}, "meta": {...}}`` for every domain given."""
+    """The table of every domain and box source given::
+
+        {"sources": {source: description}, "domains": {domain: {source: domain_table}},
+         "meta": {...}}
+
+    ``descriptions`` overrides the standard words of a source (e.g. the boxes file's path).
+    """
+    predictions = list(predictions)
+    words = {**DESCRIPTIONS, **(descriptions or {})}
+    sources = dict.fromkeys(p.box_source for p in predictions)
+    domains: dict[str, dict[str, Any]] = {}
+    for p in predictions:
+        domains.setdefault(p.domain, {})[p.box_source] = domain_table(p)
     return {
-        "domains": {p.domain: domain_table(p) for p in predictions},
+        "sources": {s: words.get(s, s) for s in sources},
+        "domains": domains,
         "meta": dict(meta or {}),
     }
 
@@ -79,10 +97,25 @@ THRESHOLD_NOTE = (
 )
 
 
+def table_rows(table: Mapping[str, Any]) -> Iterable[tuple[str, str, Mapping[str, Any]]]:
+    """``(domain, source, row)`` of every row, domains in order, the sources side by side."""
+    for domain, by_source in table["domains"].items():
+        for source in table["sources"]:
+            if source in by_source:
+                yield domain, source, by_source[source]
+
+
+def sources_note(table: Mapping[str, Any]) -> str:
+    """One sentence naming what every box source of the table is."""
+    parts = [f"{name} = {words}" for name, words in table["sources"].items()]
+    return "Boxes: " + "; ".join(parts) + "."
+
+
 def table_cells(table: Mapping[str, Any]) -> tuple[TextTable, TextTable]:
     """The formatted cells of the headline table and of the thresholds on/off table."""
     header = [
         "domain",
+        "boxes",
         "N",
         "E_t mean (m)",
         "E_t median (m)",
@@ -91,26 +124,32 @@ def table_cells(table: Mapping[str, Any]) -> tuple[TextTable, TextTable]:
         "S_t",
         "S_R",
         "S_pose",
+        "box IoU (median)",
         "thresholds",
     ]
     sides = {"thresholds_on": "on", "thresholds_off": "off"}
-    on_off = ["domain", *(f"{t} ({label})" for label in sides.values() for t in SCORE_TERMS)]
+    on_off = ["domain", "boxes",
+              *(f"{t} ({label})" for label in sides.values() for t in SCORE_TERMS)]  # fmt: skip
     rows, both = [], []
-    for name, row in table["domains"].items():
+    for name, source, row in table_rows(table):
         terms = protocol_terms(row)
+        iou = row.get("box_iou")
         rows.append(
             [
                 name,
+                source,
                 str(row["count"]),
                 f"{row['E_t_m']['mean']:.4f}",
                 f"{row['E_t_m']['median']:.4f}",
                 f"{row['E_R_deg']['mean']:.3f}",
                 f"{row['E_R_deg']['median']:.3f}",
                 *(f"{terms[t]['mean']:.4f}" for t in SCORE_TERMS),
+                "–" if iou is None else f"{iou['median']:.3f}",
                 "on" if row["official_thresholds"] else "off",
             ]
         )
-        both.append([name, *(f"{row[side][t]['mean']:.4f}" for side in sides for t in SCORE_TERMS)])
+        cells = (f"{row[side][t]['mean']:.4f}" for side in sides for t in SCORE_TERMS)
+        both.append([name, source, *cells])
     return (header, rows), (on_off, both)
 
 
@@ -121,9 +160,11 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def to_markdown(table: Mapping[str, Any]) -> str:
-    """Markdown: the per-domain results, then the score terms with and without thresholds."""
+    """Markdown: the results per domain and box source, what the sources are, then the
+    score terms with and without thresholds."""
     headline, on_off = table_cells(table)
-    parts = [markdown_table(*headline), THRESHOLD_NOTE, markdown_table(*on_off)]
+    parts = [markdown_table(*headline), sources_note(table), THRESHOLD_NOTE,
+             markdown_table(*on_off)]  # fmt: skip
     return "\n\n".join(parts) + "\n"
 
 
@@ -150,4 +191,7 @@ def read_table(path: str | Path) -> dict[str, Any]:
         raise UserError(f"{path}: malformed JSON: {exc}") from None
     if not isinstance(table, dict) or not isinstance(table.get("domains"), dict):
         raise UserError(f"{path}: not a paidvit metrics file (no 'domains' object)")
+    if not isinstance(table.get("sources"), dict):
+        raise UserError(f"{path}: a metrics file of an older paidvit (no 'sources' object: "
+                        "one row per box source); evaluate again")  # fmt: skip
     return table

@@ -166,13 +166,15 @@ def localize(
 
 
 class MaskBoxSource:
-    """A box source for ``paidvit evaluate`` (:class:`paidvit.eval.runner.BoxSource`).
+    """The ``mask`` box source of ``paidvit evaluate`` and ``submit``
+    (:class:`paidvit.eval.boxes.BoxSource`): no labels.
 
     Boxes from :func:`localize`; where the mask finds nothing, the whole image (so the
     pose is still predicted, and the box IoU records the miss). ``missed`` counts those.
     """
 
-    name = "predicted (mask, two-pass)"
+    name = "mask"
+    description = "the model's own boxes from its two-pass mask-head localisation, no labels"
 
     def __init__(self, model: nn.Module, spec: InputSpec, threshold: float = MASK_THRESHOLD):
         require_mask_head(model)
