@@ -8,22 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from paidvit.config import Config, config_from_dict, config_to_dict, load_config
+from paidvit.config import Config, config_from_dict, config_to_dict, flatten_tree, load_config
 from paidvit.errors import UserError
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 CONFIG_FILES = sorted(CONFIG_DIR.glob("*.yaml"))
 MODEL_CARD = CONFIG_DIR.parent / "docs" / "model_card.md"
-
-
-def _flat(tree: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
 
 
 def _ladder_rows() -> list[tuple[str, str, dict]]:
@@ -64,8 +54,8 @@ def test_the_model_card_lists_every_rung():
 
 @pytest.mark.parametrize(("config", "parent", "changes"), LADDER, ids=[r[0] for r in LADDER])
 def test_each_rung_changes_exactly_the_keys_the_model_card_lists(config, parent, changes):
-    child = _flat(config_to_dict(load_config(CONFIG_DIR / config)))
-    base = _flat(config_to_dict(load_config(CONFIG_DIR / parent)))
+    child = flatten_tree(config_to_dict(load_config(CONFIG_DIR / config)))
+    base = flatten_tree(config_to_dict(load_config(CONFIG_DIR / parent)))
     diff = {key: child[key] for key in child if child[key] != base[key]}
     assert diff == changes
 
