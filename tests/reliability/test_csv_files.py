@@ -239,7 +239,7 @@ def test_predictions_csv_entries_are_indices(tmp_path, entry):
     path = write_predictions_csv(tmp_path / "p.csv", [_predictions(["a.jpg", "b.jpg"])])
     lines = path.read_text().splitlines()
     fields = lines[1].split(",")
-    fields[2] = entry
+    fields[3] = entry  # domain, boxes, filename, entry
     lines[1] = ",".join(fields)
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(UserError, match=r"row 2: column 'entry' is not a label-file index"):
