@@ -33,6 +33,7 @@ from .config_bounds import (
 )
 from .constants import DOMAINS, SPLIT_ALIASES
 from .errors import UserError
+from .files.yaml_safe import load_yaml
 
 SPLIT_NAMES: tuple[str, ...] = (*DOMAINS, *SPLIT_ALIASES)
 """What ``data.*_split`` and ``eval.domains`` accept (canonical names and aliases)."""
@@ -292,10 +293,7 @@ def _read_yaml_chain(path: Path, seen: tuple[Path, ...] = ()) -> list[Layer]:
         raise UserError(f"{path}: _base_ chain longer than {MAX_BASE_DEPTH} files")
     if not path.is_file():
         raise UserError(f"config file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise UserError(f"{path}: malformed YAML: {exc}".replace("\n", " ")) from None
+    data = load_yaml(path, "config file") or {}  # bounded alias expansion, regular file
     if not isinstance(data, dict):
         raise UserError(f"{path}: a config file must hold a mapping at the top")
     base = _base_path(path, data)

@@ -71,7 +71,7 @@ def test_recipes_name_existing_g3_family_configs():
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["demo", "--steps", "0"], "--steps must be a positive integer"),
+        (["demo", "--steps", "0"], "argument --steps: must be in 1..100000000, got 0"),
         (["lab", "--budget", "soon"], "--budget: cannot read 'soon'"),
     ],
 )

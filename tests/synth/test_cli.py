@@ -90,7 +90,7 @@ def test_unwritable_output_is_one_line_error(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
     assert main(["synth", str(blocker / "sub"), *TINY]) == 2
-    assert "cannot create the dataset folders" in _error_line(capsys)
+    assert f"{blocker} is a file, not a folder" in _error_line(capsys)
     assert main(["synth", str(blocker), *TINY]) == 2
     assert "exists and is not a folder" in _error_line(capsys)
 

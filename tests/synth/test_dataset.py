@@ -90,7 +90,7 @@ def test_output_is_byte_identical_whatever_the_worker_count(tmp_path):
     two = generate_dataset(tmp_path / "w2", workers=2, **kwargs)
     assert one.workers == 1 and two.workers == 2
     a, b = _tree_bytes(tmp_path / "w1"), _tree_bytes(tmp_path / "w2")
-    assert a.keys() == b.keys() and len(a) == 1 + 4 + 2 * 11
+    assert a.keys() == b.keys() and len(a) == 1 + 4 + 2 * 11 + 1  # + paidvit-manifest.json
     assert [k for k in a if a[k] != b[k]] == []
     assert one.domain_stats == two.domain_stats
 

@@ -11,6 +11,7 @@ from torch import nn
 
 from paidvit.config import TrainConfig
 from paidvit.errors import UserError
+from paidvit.files import OutputError
 from paidvit.train.checkpoint import (
     CHECKPOINT_VERSION,
     TrainProgress,
@@ -60,7 +61,7 @@ def test_a_failed_write_leaves_the_previous_checkpoint_intact(tmp_path, monkeypa
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(torch, "save", disk_full)
-    with pytest.raises(OSError, match="No space"):
+    with pytest.raises(OutputError, match=r"last\.pt: cannot write \(no space left on device\)"):
         atomic_save(_toy_checkpoint(model, step=2), path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["last.pt"], "temporary file removed"

@@ -95,7 +95,7 @@ def test_failed_checkpoint_writes_keep_the_previous_file_and_training_goes_on(
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["last.pt"]
     failed = _events(run, "checkpoint_failed")
     assert [r["step"] for r in failed] == [4, 6, 6, 6]  # step 4, epoch end, last + best
-    assert all("No space left" in r["error"] for r in failed)
+    assert all("no space left on device" in r["error"] for r in failed)
 
 
 def test_sigterm_checkpoints_at_the_next_step_and_exits_for_a_requeue(

@@ -35,7 +35,9 @@ def test_config_and_data_mistakes_are_one_line_errors(capsys, tmp_path, speedplu
     _one_line_error(capsys, ["train", "--resume", str(tmp_path)], "config.yaml")
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "other.txt").write_text("x")
-    _one_line_error(capsys, [*base, "--data", str(speedplus_mini)], "not empty", "new --out")
+    _one_line_error(
+        capsys, [*base, "--data", str(speedplus_mini)], "not empty", "choose another folder"
+    )
     (tmp_path / "run" / "checkpoints").mkdir()
     (tmp_path / "run" / "checkpoints" / "last.pt").write_bytes(b"")
     _one_line_error(capsys, [*base, "--data", str(speedplus_mini)], "--resume")

@@ -19,9 +19,9 @@ training, at the cost of disk (about 0.3 MB per image at S = 512).
 
 from __future__ import annotations
 
-import json
 import logging
 import multiprocessing as mp
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,15 @@ from torch import Tensor
 
 from ..config_bounds import Interval
 from ..errors import UserError
+from ..files import (
+    FolderLock,
+    Manifest,
+    atomic_path,
+    check_output_dir,
+    ensure_dir,
+    preallocate,
+    write_json,
+)
 from ..geometry import (
     apply_affine,
     crop_to_input_affine,
@@ -37,7 +46,8 @@ from ..geometry import (
     resize_affine,
     speedplus_label_to_pose,
 )
-from .checks import prepare_records
+from .cache_files import ARRAY_NAMES, expected_shapes, open_arrays, read_index, read_meta
+from .checks import SKIPPED_FILE, prepare_records
 from .images import (
     MASK_THRESHOLD,
     ImageSource,
@@ -58,6 +68,8 @@ SIZE_RANGE = Interval(16, 4096)
 """Valid ``size`` (stored region side, pixels)."""
 REGION_RANGE = Interval(1.0, 20.0)
 """Valid ``region`` (the region's side over the box's longer side)."""
+CACHE_FILES = ("images.npy", "masks.npy", "thumbs.npy", "index.json")
+"""The files of one cached split."""
 THUMB_REDUCTION = 8
 """The thumbnail is the whole image decoded at 1/8 (as the raw path decodes FPM partners)."""
 _NO_JITTER = Jitter(1.0, (0.0, 0.0), False, 0.0)
@@ -99,6 +111,15 @@ def _cache_one(args: tuple[SampleRecord, Camera, int, float]) -> tuple:
     return image, packed, read_gray(record.image_path, THUMB_REDUCTION).pixels, entry
 
 
+def _open_array(stack: ExitStack, path: Path, shape: tuple[int, ...]) -> np.memmap:
+    """A uint8 ``.npy`` memory map at a temporary path, its blocks allocated (a full disk is
+    an error here, not a SIGBUS later); renamed to ``path`` when ``stack`` closes cleanly."""
+    tmp = stack.enter_context(atomic_path(path))
+    array = np.lib.format.open_memmap(tmp, "w+", np.uint8, shape)
+    preallocate(tmp, path)
+    return array
+
+
 def _write_split(
     records: list[SampleRecord],
     camera: Camera,
@@ -107,24 +128,25 @@ def _write_split(
     factor: float,
     workers: int,
 ) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
     w, h = camera.image_size
     thumb_shape = (-(-h // THUMB_REDUCTION), -(-w // THUMB_REDUCTION))
     n = len(records)
-    images = np.lib.format.open_memmap(folder / "images.npy", "w+", np.uint8, (n, size, size))
-    masks = np.lib.format.open_memmap(folder / "masks.npy", "w+", np.uint8,
-                                      (n, size, (size + 7) // 8))  # fmt: skip
-    thumbs = np.lib.format.open_memmap(folder / "thumbs.npy", "w+", np.uint8, (n, *thumb_shape))
     jobs = [(r, camera, size, factor) for r in records]
     index = []
-    with mp.get_context("spawn").Pool(workers) if workers > 1 else _InProcess() as pool:
+    with ExitStack() as stack:
+        images = _open_array(stack, folder / "images.npy", (n, size, size))
+        masks = _open_array(stack, folder / "masks.npy", (n, size, (size + 7) // 8))
+        thumbs = _open_array(stack, folder / "thumbs.npy", (n, *thumb_shape))
+        pool = stack.enter_context(
+            mp.get_context("spawn").Pool(workers) if workers > 1 else _InProcess()
+        )
         for i, (image, packed, thumb, entry) in enumerate(pool.imap(_cache_one, jobs, 8)):
             images[i], masks[i] = image, packed
             thumbs[i, : thumb.shape[0], : thumb.shape[1]] = thumb
             index.append(entry)
-    for array in (images, masks, thumbs):
-        array.flush()
-    (folder / "index.json").write_text(json.dumps(index))
+        for array in (images, masks, thumbs):
+            array.flush()
+    write_json(folder / "index.json", index, indent=None)
 
 
 class _InProcess:
@@ -167,17 +189,24 @@ def build_crop_cache(
         raise UserError(f"cache: --size must be {SIZE_RANGE.describe(True)}, got {size}")
     if not REGION_RANGE.contains(region):
         raise UserError(f"cache: --region must be {REGION_RANGE.describe(False)}, got {region}")
-    out = Path(out)
-    counts = {}
-    for split in names:
-        records = prepare_records(opened, split, skip_bad=skip_bad, run_dir=out)
-        logger.info("caching %s: %d images", split, len(records))
-        _write_split(records, opened.camera, out / _split_dir(split), size, region, workers)
-        counts[split] = len(records)
-    meta = {"version": CACHE_VERSION, "root": str(opened.root), "size": size, "region": region,
-            "thumb_reduction": THUMB_REDUCTION, "camera": _camera_dict(opened.camera),
-            "splits": counts}  # fmt: skip
-    (out / "meta.json").write_text(json.dumps(meta, indent=1))
+    out = check_output_dir(out)
+    with FolderLock(out, "cache folder"):
+        manifest = Manifest.claim(out, "cache", adopt=(out / "meta.json").is_file(),
+                                  what="crop cache")  # fmt: skip
+        manifest.add([SKIPPED_FILE, "meta.json"])
+        (out / "meta.json").unlink(missing_ok=True)  # written last: a cut-short build is no cache
+        counts = {}
+        for split in names:
+            records = prepare_records(opened, split, skip_bad=skip_bad, run_dir=out)
+            logger.info("caching %s: %d images", split, len(records))
+            d = _split_dir(split)
+            manifest.add([f"{d}/{name}" for name in CACHE_FILES], dirs=[d])
+            _write_split(records, opened.camera, ensure_dir(out / d), size, region, workers)
+            counts[split] = len(records)
+        meta = {"version": CACHE_VERSION, "root": str(opened.root), "size": size,
+                "region": region, "thumb_reduction": THUMB_REDUCTION,
+                "camera": _camera_dict(opened.camera), "splits": counts}  # fmt: skip
+        write_json(out / "meta.json", meta)
     return out
 
 
@@ -200,27 +229,19 @@ class CacheSource:
     """Samples read from a crop cache (see the module docstring); raw files as fallback.
 
     Raises :class:`UserError` when the cache was made for another camera, lacks a
-    record, or holds another label for it (a stale cache).
+    record, holds another label for it (a stale cache), or any of its files is malformed
+    (:mod:`paidvit.data.cache_files`).
     """
 
     def __init__(
         self, folder: str | Path, records: list[SampleRecord], camera: Camera, reduced_decode: bool
     ) -> None:
         self.folder = Path(folder)
-        meta_path = self.folder / "meta.json"
-        if not meta_path.is_file():
-            raise UserError(f"{meta_path}: not a crop cache (run `paidvit data cache`)")
-        meta = json.loads(meta_path.read_text())
-        if meta.get("version") != CACHE_VERSION:
-            raise UserError(f"{meta_path}: cache version {meta.get('version')}, expected "
-                            f"{CACHE_VERSION}; rebuild it")  # fmt: skip
-        if not np.allclose(np.asarray(meta["camera"]["K"]), camera.K.numpy(), rtol=1e-9) or \
-                tuple(meta["camera"]["image_size"]) != camera.image_size:  # fmt: skip
-            raise UserError(f"{meta_path}: the cache was made with another camera.json")
+        meta = read_meta(self.folder, camera, CACHE_VERSION)
         self.size, self.region, self.camera = int(meta["size"]), float(meta["region"]), camera
         self.raw = RawSource(camera, reduced_decode)
-        self._rows = self._lookup(records)
-        self._arrays: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._arrays: dict[str, tuple[np.ndarray, ...]] = {}
+        self._rows = self._lookup(records)  # checks every file it reads (cache_files)
 
     def _lookup(self, records: list[SampleRecord]) -> dict[tuple[str, int], tuple[str, dict, int]]:
         rows: dict[tuple[str, int], tuple[str, dict, int]] = {}
@@ -231,7 +252,10 @@ class CacheSource:
                 path = self.folder / d / "index.json"
                 if not path.is_file():
                     raise UserError(f"{self.folder}: no cached split {r.domain!r}")
-                entries = json.loads(path.read_text())
+                entries = read_index(path)
+                shapes = expected_shapes(len(entries), self.size, self.camera.image_size,
+                                         THUMB_REDUCTION)  # fmt: skip
+                self._arrays[d] = open_arrays(self.folder / d, shapes)
                 indexes[d] = {e["filename"]: (e, i) for i, e in enumerate(entries)}
             hit = indexes[d].get(r.filename)
             if hit is None:
@@ -246,9 +270,11 @@ class CacheSource:
         return {**self.__dict__, "_arrays": {}}  # memory maps are reopened in each worker
 
     def _split_arrays(self, d: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if d not in self._arrays:
-            self._arrays[d] = tuple(np.load(self.folder / d / f"{name}.npy", mmap_mode="r")
-                                    for name in ("images", "masks", "thumbs"))  # fmt: skip
+        if d not in self._arrays:  # reopened in a worker: checked once in __init__
+            self._arrays[d] = tuple(
+                np.load(self.folder / d / f"{name}.npy", mmap_mode="r", allow_pickle=False)
+                for name in ARRAY_NAMES
+            )
         return self._arrays[d]
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:

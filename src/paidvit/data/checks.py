@@ -7,7 +7,6 @@ which case the skipped samples are written to the run folder (``skipped_samples.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -19,6 +18,7 @@ import torch
 
 from ..constants import MIN_BOX_SIDE_PX, TANGO_KEYPOINTS_M, UNIT_QUATERNION_TOLERANCE
 from ..errors import UserError
+from ..files import write_json
 from ..geometry import box_from_points, speedplus_label_to_pose
 from .images import image_size_from_header, mask_outline, read_mask
 from .speedplus import Camera, SampleRecord, SpeedPlusRoot, canonical_split, open_speedplus
@@ -120,10 +120,13 @@ def _size_problem(what: str, size: tuple[int, int], expected: tuple[int, int], o
     return f"{what} is {size[0]}x{size[1]}, {other} is {expected[0]}x{expected[1]}"
 
 
-def _file_problems(record: SampleRecord, camera: Camera, decode: bool) -> list[str]:
-    """Image and mask files: present, readable, of the camera's size; a non-empty mask."""
+def _file_problems(
+    record: SampleRecord, camera: Camera, decode: bool, root: Path | None
+) -> list[str]:
+    """Image and mask files: present, regular, inside ``root`` (when given), readable, of
+    the camera's size; a non-empty mask."""
     try:
-        size = image_size_from_header(record.image_path, decode)
+        size = image_size_from_header(record.image_path, decode, root)
     except UserError as exc:
         return [f"image: {exc}"]
     problems = []
@@ -132,7 +135,7 @@ def _file_problems(record: SampleRecord, camera: Camera, decode: bool) -> list[s
     if record.mask_path is None:
         return problems
     try:
-        mask_size = image_size_from_header(record.mask_path, decode)
+        mask_size = image_size_from_header(record.mask_path, decode, root)
     except UserError as exc:
         return [*problems, f"mask: {exc}"]
     if mask_size != size:
@@ -163,7 +166,9 @@ def _check_split(
         seen.setdefault(r.filename, r.entry)
         per_record.setdefault(r.entry, []).extend(_pose_problems(r, root.camera))
     with ThreadPoolExecutor(max(1, workers)) as pool:
-        files = pool.map(lambda r: _file_problems(r, root.camera, decode), records)
+        files = pool.map(
+            lambda r: _file_problems(r, root.camera, decode, root.enclosing_root), records
+        )
         for r, msgs in zip(records, files, strict=True):
             per_record.setdefault(r.entry, []).extend(msgs)
     by_entry = {r.entry: r for r in records}
@@ -227,12 +232,9 @@ def filter_records(records: list[SampleRecord], report: CheckReport) -> list[Sam
 
 def write_skipped(report: CheckReport, run_dir: str | Path) -> Path:
     """Write the problems to ``run_dir/skipped_samples.json``; returns the path."""
-    path = Path(run_dir) / SKIPPED_FILE
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"root": report.root, "entries": report.entries,
                "skipped": [asdict(p) for p in report.problems]}  # fmt: skip
-    path.write_text(json.dumps(payload, indent=1))
-    return path
+    return write_json(Path(run_dir) / SKIPPED_FILE, payload)
 
 
 def prepare_records(

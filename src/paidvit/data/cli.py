@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from ..cli_args import MAX_SEED, MAX_WORKERS, int_in
 from ..config_cli import add_set_argument
+
+MAX_SHOW_SAMPLES = 256
+"""Samples one ``data show`` grid draws (each is 3 tiles of 224+ px)."""
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -18,13 +22,14 @@ def _check(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from ..config import load_config
-    from ..errors import UserError
+    from ..files import IMAGE_SUFFIXES, check_output_file
     from ..models import VitBackbone, backbone_mean_std
     from .checks import prepare_records
     from .dataset import PoseDataset
     from .show import write_sample_grid
     from .speedplus import open_speedplus
 
+    check_output_file(args.out, suffixes=IMAGE_SUFFIXES)  # before the work
     cfg = load_config(args.config, args.overrides)
     root = open_speedplus(args.root)
     records = prepare_records(root, args.split, skip_bad=args.skip_bad)
@@ -36,8 +41,6 @@ def _show(args: argparse.Namespace) -> int:
         train=not args.eval, seed=args.seed, rotation_target=cfg.model.rotation_target,
         depth_ref_m=cfg.model.depth_ref_m, cache=args.cache,
     )  # fmt: skip
-    if args.n < 1:
-        raise UserError("--n must be at least 1")
     indices = [i % len(dataset) for i in range(args.n)]
     print(write_sample_grid(dataset, indices, args.out))
     return 0
@@ -67,8 +70,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="read image headers only (fast; misses truncated files, empty masks)",
     )
-    check.add_argument("--workers", type=int, default=4, help="reader threads")
-    check.add_argument("--max-problems", type=int, default=50, help="problems to print")
+    check.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=4, help="reader threads")
+    check.add_argument(
+        "--max-problems", type=int_in(0, 10**6), default=50, help="problems to print"
+    )
     check.set_defaults(func=_check)
 
     show = sub.add_parser("show", help="draw augmented crops with their labels into a grid")
@@ -76,8 +81,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show.add_argument("--config", help="YAML config (default: schema defaults, i.e. G3)")
     add_set_argument(show)
     show.add_argument("--split", default="train", help="split to draw from (default: train)")
-    show.add_argument("--n", type=int, default=16, help="number of samples")
-    show.add_argument("--seed", type=int, default=0)
+    show.add_argument("--n", type=int_in(1, MAX_SHOW_SAMPLES), default=16, help="number of samples")
+    show.add_argument("--seed", type=int_in(0, MAX_SEED), default=0)
     show.add_argument("--eval", action="store_true", help="test-time crops, no augmentation")
     show.add_argument("--cache", help="read from this crop cache")
     show.add_argument("--skip-bad", action="store_true", help="leave out samples with problems")
@@ -88,10 +93,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     cache.add_argument("root", help="SPEED+ root")
     cache.add_argument("--out", required=True, help="cache folder")
     cache.add_argument("--splits", nargs="*", help="splits to cache (default: all present)")
-    cache.add_argument("--size", type=int, default=512, help="stored region side in pixels")
+    cache.add_argument(
+        "--size", type=int_in(16, 4096), default=512, help="stored region side in pixels"
+    )
     cache.add_argument(
         "--region", type=float, default=2.5, help="region side as a multiple of the target box side"
     )
-    cache.add_argument("--workers", type=int, default=1, help="decoding processes")
+    cache.add_argument(
+        "--workers", type=int_in(1, MAX_WORKERS), default=1, help="decoding processes"
+    )
     cache.add_argument("--skip-bad", action="store_true", help="leave out samples with problems")
     cache.set_defaults(func=_cache)

@@ -34,6 +34,7 @@ from PIL import Image, UnidentifiedImageError
 
 from ..constants import MAX_IMAGE_PIXELS
 from ..errors import UserError
+from ..files import regular_file
 
 _REDUCED = {
     1: cv2.IMREAD_GRAYSCALE,
@@ -55,9 +56,12 @@ class ImageHeader:
 def read_header(path: Path, data: bytes | None = None) -> ImageHeader:
     """The header of the image file ``path`` (or of its bytes ``data``, already read).
 
-    Reads only the header's bytes. Raises :class:`UserError` if the file is missing,
-    unreadable, or larger than :data:`~paidvit.constants.MAX_IMAGE_PIXELS`.
+    Reads only the header's bytes. Raises :class:`UserError` if the file is missing, not
+    a regular file (a FIFO would block), unreadable, or larger than
+    :data:`~paidvit.constants.MAX_IMAGE_PIXELS`.
     """
+    if data is None:
+        regular_file(path, "image", missing="file missing")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
@@ -111,6 +115,7 @@ def _decode_jpeg(data: bytes, header: ImageHeader, reduction: int, path: Path) -
 
 def _read(path: Path) -> tuple[bytes, ImageHeader]:
     """The file's bytes and its checked header (PNG: its chunk structure too)."""
+    regular_file(path, "image", missing="file missing")
     try:
         data = path.read_bytes()
     except FileNotFoundError:

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..files import regular_file
 from ..geometry import compose_affine, invert_affine, resize_affine
 from .decoding import decode_gray, read_header
 
@@ -62,10 +63,14 @@ def read_mask(path: Path) -> np.ndarray:
     return cv2.threshold(raw, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)[1]
 
 
-def image_size_from_header(path: Path, decode: bool = False) -> tuple[int, int]:
+def image_size_from_header(
+    path: Path, decode: bool = False, root: Path | None = None
+) -> tuple[int, int]:
     """``(W, H)`` of an image from its header; with ``decode`` also decode it fully and
     strictly (a truncated or corrupt file is an error, :mod:`paidvit.data.decoding`).
-    Raises :class:`UserError` if unreadable, damaged or too large."""
+    Raises :class:`UserError` if unreadable, damaged, too large, not a regular file, or
+    (with ``root``) outside that resolved dataset root."""
+    regular_file(path, "image", missing="file missing", root=root)
     size = read_header(path).size
     if decode:
         decode_gray(path)

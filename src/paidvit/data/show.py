@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from ..constants import TANGO_KEYPOINTS_M, TANGO_WIREFRAME_EDGES
+from ..files import IMAGE_SUFFIXES, check_output_file, write_image
 from ..geometry import recover_pose
 from .dataset import PoseDataset, View
 from .views import points_in_input
@@ -78,9 +79,6 @@ def sample_grid(dataset: PoseDataset, indices: list[int], tile_px: int = 224) ->
 
 
 def write_sample_grid(dataset: PoseDataset, indices: list[int], out: str | Path) -> Path:
-    """Draw :func:`sample_grid` into an image file (PNG or JPEG by suffix)."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sample_grid(dataset, indices, max(224, dataset.img_size))):
-        raise OSError(f"{out}: could not write the image")
-    return out
+    """Draw :func:`sample_grid` into an image file (PNG or JPEG by suffix), atomically."""
+    check_output_file(out, suffixes=IMAGE_SUFFIXES)
+    return write_image(out, sample_grid(dataset, indices, max(224, dataset.img_size)))

@@ -10,13 +10,15 @@ Layout (docs/conventions.md §3)::
 ``camera.json`` may spell the intrinsics ``cameraMatrix``/``distCoeffs`` or
 ``K``/``dist_coeffs``; label entries may use ``q_vbs2tango_true``/``r_Vo2To_vbs_true``
 (SPEED+) or ``q_vbs2tango``/``r_Vo2To_vbs`` (SPEED). A mask is ``masks/<stem>.png`` or
-``masks/<image file name>``. Reading parses types only; the value checks (unit
+``masks/<image file name>``. A file name that leads outside the root (absolute, ``..``;
+symlinks are checked by :func:`paidvit.data.check_dataset`) is a bad entry unless the
+user opts in (docs/reliability.md). Reading parses types only; the value checks (unit
 quaternion, z > 0, readable images, ...) are :func:`paidvit.data.check_dataset`'s.
 """
 
 from __future__ import annotations
 
-import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +27,8 @@ from torch import Tensor
 
 from ..constants import MAX_IMAGE_SIDE_PX, SPLIT_ALIASES
 from ..errors import UserError
+from ..files import escaping_name, outside_root_allowed, read_json
+from ..files.paths import OPT_IN_HINT
 
 SPLITS: dict[str, tuple[str, str]] = {
     "synthetic/train": ("synthetic", "train.json"),
@@ -92,12 +96,7 @@ class EntryProblem:
 
 
 def _read_json(path: Path) -> object:
-    if not path.is_file():
-        raise UserError(f"{path}: file not found")
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: malformed JSON: {exc}") from None
+    return read_json(path, "label file" if path.name != "camera.json" else "camera file")
 
 
 def _numbers(value: object, n: int, what: str) -> tuple[float, ...]:
@@ -192,20 +191,31 @@ class SpeedPlusRoot:
         camera: its :class:`Camera`, read from ``camera.json`` when opened.
     """
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, allow_outside_root: bool | None = None) -> None:
         self.root = Path(root)
         if not self.root.is_dir():
             raise UserError(f"{self.root}: dataset root not found")
+        self.allow_outside_root = (
+            outside_root_allowed() if allow_outside_root is None else allow_outside_root
+        )
+        self.real_root = Path(os.path.realpath(self.root))
         self.camera = read_camera(self.root / "camera.json")
         self._mask_names: dict[str, set[str]] = {}
+
+    @property
+    def enclosing_root(self) -> Path | None:
+        """The resolved root every dataset file must lie in (the ``root`` argument of
+        :func:`paidvit.files.regular_file`), or None when the user allows any place."""
+        return None if self.allow_outside_root else self.real_root
 
     def label_file(self, split: str) -> Path:
         folder, file = SPLITS[canonical_split(split)]
         return self.root / folder / file
 
     def available_splits(self) -> list[str]:
-        """The canonical split names whose label file exists."""
-        return [name for name in SPLITS if self.label_file(name).is_file()]
+        """The canonical split names whose label file exists (of any file type: a FIFO or a
+        dangling symlink is then reported by the readers, not silently skipped)."""
+        return [name for name in SPLITS if os.path.lexists(self.label_file(name))]
 
     def _mask_path(self, folder: str, filename: str) -> Path | None:
         if folder not in self._mask_names:
@@ -233,6 +243,9 @@ class SpeedPlusRoot:
         for i, item in enumerate(data):
             try:
                 filename, q, t = _parse_entry(item)
+                if escaping_name(filename) and not self.allow_outside_root:
+                    raise ValueError(f"file name {filename!r} leads outside the dataset root; "
+                                     f"{OPT_IN_HINT}")  # fmt: skip
             except ValueError as exc:
                 fname = item.get("filename") if isinstance(item, dict) else None
                 problems.append(
@@ -263,6 +276,11 @@ class SpeedPlusRoot:
         return records
 
 
-def open_speedplus(root: str | Path) -> SpeedPlusRoot:
-    """Open a SPEED+ root; raises :class:`UserError` if it or its ``camera.json`` is unusable."""
-    return SpeedPlusRoot(root)
+def open_speedplus(root: str | Path, allow_outside_root: bool | None = None) -> SpeedPlusRoot:
+    """Open a SPEED+ root; raises :class:`UserError` if it or its ``camera.json`` is unusable.
+
+    ``allow_outside_root``: read label file names that are absolute, climb out with
+    ``..`` or resolve through symlinks outside the root (default: the user's opt-in,
+    :func:`paidvit.files.outside_root_allowed`); refused otherwise.
+    """
+    return SpeedPlusRoot(root, allow_outside_root)

@@ -20,16 +20,10 @@ import os
 import sys
 from pathlib import Path
 
+from ..cli_args import MAX_WORKERS, int_in
 from ..config_cli import add_set_argument
-from ..errors import UserError
 
 DEFAULT_WORKERS = min(8, os.cpu_count() or 1)
-
-
-def _positive(option: str, value: int | None) -> int | None:
-    if value is not None and value < 1:
-        raise UserError(f"{option} must be a positive integer, got {value}")
-    return value
 
 
 def _options(args: argparse.Namespace):
@@ -42,9 +36,9 @@ def _options(args: argparse.Namespace):
         device=args.device,
         config=args.config,
         overrides=tuple(args.overrides),
-        steps=_positive("--steps", args.steps),
+        steps=args.steps,
         budget_s=parse_duration_s(budget) if budget is not None else None,
-        workers=_positive("--workers", args.workers) or 1,
+        workers=args.workers,
         fresh=args.fresh,
         smoke=args.smoke,
         progress=not args.no_progress,
@@ -87,14 +81,14 @@ def _add_common(parser: argparse.ArgumentParser, out: str) -> None:
     )
     parser.add_argument(
         "--steps",
-        type=int,
+        type=int_in(1, 10**8),
         default=None,
         metavar="N",
         help="optimizer steps instead of the recipe's",
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=int_in(1, MAX_WORKERS),
         default=DEFAULT_WORKERS,
         metavar="W",
         help=f"dataset generation processes (default {DEFAULT_WORKERS})",

@@ -11,6 +11,7 @@ import json
 import logging
 from pathlib import Path
 
+from ..files import Manifest, write_json
 from .recipes import DatasetSpec
 
 logger = logging.getLogger(__name__)
@@ -24,8 +25,8 @@ def dataset_matches(root: Path, spec: DatasetSpec) -> bool:
     if not stamp.is_file() or not (root / "camera.json").is_file():
         return False
     try:
-        return json.loads(stamp.read_text()) == spec.to_dict()
-    except json.JSONDecodeError:
+        return json.loads(stamp.read_bytes()) == spec.to_dict()
+    except (ValueError, RecursionError):  # torn or foreign stamp: regenerate
         return False
 
 
@@ -55,5 +56,6 @@ def ensure_dataset(root: str | Path, spec: DatasetSpec, *, workers: int, progres
         overwrite=(root / "camera.json").is_file(),
     )
     logger.info("%s", summary.format().splitlines()[1])
-    (root / STAMP_NAME).write_text(json.dumps(spec.to_dict(), indent=1) + "\n")
+    Manifest.claim(root, "synth").add([STAMP_NAME])  # replaced with the dataset
+    write_json(root / STAMP_NAME, spec.to_dict())
     return root

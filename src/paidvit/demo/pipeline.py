@@ -7,6 +7,7 @@
     OUT/eval/            metrics.json/.md, predictions.csv, report/index.html
     OUT/summary.json     results, chance baselines, learning curve, phase times
     OUT/summary.md       the same as Markdown
+    OUT/paidvit-manifest.json, OUT/paidvit.lock   the folder is the demo's; one run at a time
 
 Each phase resumes: an unchanged dataset is reused, an interrupted run continues from
 its last checkpoint, a finished run is only evaluated again. The demo trains a fixed
@@ -16,9 +17,9 @@ into a step count on its first start (:mod:`paidvit.demo.calibrate`).
 
 from __future__ import annotations
 
-import json
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,6 +27,8 @@ from typing import Any, Literal
 
 from ..config import Config, load_config
 from ..errors import UserError
+from ..files import FolderLock, Manifest, write_json, write_text
+from ..files.lock import LOCK_NAME
 from .budget import steps_for_budget
 from .dataset import ensure_dataset
 from .recipes import Recipe, recipe_for
@@ -177,13 +180,30 @@ def _notes(recipe: Recipe, cfg: Config) -> dict[str, str]:
     }
 
 
-def _prepare_out(options: RunOptions) -> None:
-    import shutil
+OUT_FILES: tuple[str, ...] = ("summary.json", "summary.md")
+OUT_DIRS: tuple[str, ...] = ("data", "run", "eval")
 
-    options.out.mkdir(parents=True, exist_ok=True)
-    if options.fresh:
-        for name in ("run", "eval"):
-            shutil.rmtree(options.out / name, ignore_errors=True)
+
+def _claim_out(options: RunOptions, tool: str) -> FolderLock:
+    """Lock OUT for this process and claim it (empty, already the demo's/lab's, or a demo
+    folder of an older paidvit: nothing but its own names); ``--fresh`` deletes what
+    training wrote in OUT/run, nothing else. Returns the held lock."""
+    from ..train.run_dir import RunDir, clear_run_dir
+
+    out = options.out
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: is a file, not a folder")
+    lock = FolderLock(out, f"{tool} folder").acquire()
+    try:
+        legacy = set(os.listdir(out)) <= {*OUT_FILES, *OUT_DIRS, LOCK_NAME}
+        manifest = Manifest.claim(out, "demo", adopt=legacy, what=f"{tool} folder")
+        manifest.add(OUT_FILES, dirs=OUT_DIRS)
+        if options.fresh:
+            clear_run_dir(RunDir(out / "run"))
+    except BaseException:
+        lock.release()
+        raise
+    return lock
 
 
 def _finish(
@@ -255,12 +275,12 @@ def _train(cfg: Config, options: RunOptions, seconds: dict[str, float]) -> str:
 def run_demo(options: RunOptions) -> RunResult:
     """``paidvit demo``: the recipe's fixed number of steps, then evaluation and summary."""
     recipe = select_recipe("demo", options)
-    _prepare_out(options)
-    seconds: dict[str, float] = {}
-    cfg = build_config(recipe, options, options.steps or recipe.steps or 1)
-    _data(recipe, options, seconds)
-    training = _train(cfg, options, seconds)
-    return _finish(recipe, cfg, options, training, seconds)
+    with _claim_out(options, "demo"):
+        seconds: dict[str, float] = {}
+        cfg = build_config(recipe, options, options.steps or recipe.steps or 1)
+        _data(recipe, options, seconds)
+        training = _train(cfg, options, seconds)
+        return _finish(recipe, cfg, options, training, seconds)
 
 
 def lab_config(recipe: Recipe, options: RunOptions) -> Config:
@@ -293,12 +313,12 @@ def lab_config(recipe: Recipe, options: RunOptions) -> Config:
 def run_lab(options: RunOptions) -> RunResult:
     """``paidvit lab``: train for a wall-clock budget (resumable), then evaluate."""
     recipe = select_recipe("lab", options)
-    _prepare_out(options)
-    seconds: dict[str, float] = {}
-    _data(recipe, options, seconds)
-    cfg = lab_config(recipe, options)
-    training = _train(cfg, options, seconds)
-    return _finish(recipe, cfg, options, training, seconds)
+    with _claim_out(options, "lab"):
+        seconds: dict[str, float] = {}
+        _data(recipe, options, seconds)
+        cfg = lab_config(recipe, options)
+        training = _train(cfg, options, seconds)
+        return _finish(recipe, cfg, options, training, seconds)
 
 
 def result_dict(result: RunResult) -> dict[str, Any]:
@@ -327,6 +347,6 @@ def result_dict(result: RunResult) -> dict[str, Any]:
 def write_summary(result: RunResult, out: Path) -> list[Path]:
     """``OUT/summary.json`` and ``OUT/summary.md``."""
     paths = [out / "summary.json", out / "summary.md"]
-    paths[0].write_text(json.dumps(result_dict(result), indent=1) + "\n")
-    paths[1].write_text(format_result(result, markdown=True) + "\n")
+    write_json(paths[0], result_dict(result))
+    write_text(paths[1], format_result(result, markdown=True) + "\n")
     return paths

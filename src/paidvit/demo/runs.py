@@ -1,7 +1,7 @@
 """Train, resume or reuse one run folder, so that re-running a demo or lab command continues.
 
-* no ``checkpoints/last.pt``: a new run (a partial folder without a checkpoint is
-  cleared first);
+* no ``checkpoints/last.pt``: a new run (what a partial run without a checkpoint wrote
+  is cleared first, by training itself; nothing else in the folder is touched);
 * a checkpoint and no ``end`` record in ``metrics.jsonl``: resumed with ``paidvit
   train --resume`` semantics (the run's own stored config, the same schedule);
 * an ``end`` record that was not interrupted: finished, nothing to train.
@@ -12,9 +12,7 @@ naming the differing key): it belongs to another recipe or budget.
 
 from __future__ import annotations
 
-import json
 import logging
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -51,11 +49,11 @@ def config_difference(a: Config, b: Config, ignore: tuple[str, ...] = ("data.roo
 
 
 def read_metrics(run_dir: str | Path) -> list[dict[str, Any]]:
-    """The records of ``RUN_DIR/metrics.jsonl`` (empty when there is none)."""
-    path = Path(run_dir) / "metrics.jsonl"
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    """The records of ``RUN_DIR/metrics.jsonl`` (empty when there is none; a torn line is
+    skipped)."""
+    from ..train.run_dir import read_metrics as read_records
+
+    return read_records(Path(run_dir) / "metrics.jsonl")[0]
 
 
 def run_state(run_dir: str | Path) -> str:
@@ -90,8 +88,6 @@ def train_or_resume(cfg: Config, run_dir: str | Path, progress: bool = True) -> 
     if state == "finished":
         logger.info("%s: training already finished, reusing it", run_dir)
         return "reused"
-    if state == "new" and run_dir.exists():
-        shutil.rmtree(run_dir)
     result = train(cfg, run_dir, resume=state == "partial", progress=progress)
     if result.interrupted:
         raise RunInterrupted(

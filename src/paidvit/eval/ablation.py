@@ -20,7 +20,6 @@ the table and in ``ablation.json`` (which also holds every stage's full table).
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -29,6 +28,7 @@ from typing import Any
 
 from ..config import Config, config_from_dict, config_to_dict, flatten_tree, load_config
 from ..errors import UserError
+from ..files import write_json, write_text
 from .boxes import DESCRIPTIONS, TRUTH
 from .evaluation import EvalOptions, checkpoint_identity, evaluate_checkpoint
 from .tables import markdown_table, read_table
@@ -207,9 +207,8 @@ def run_ablation(data_root: str, out_dir: str | Path, options: AblationOptions) 
     table = {"box_source": boxes[0], "box_words": words, "stages": stages}
     # each stage: stage, config, description, checkpoint, metrics
     markdown = ablation_markdown(table)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "ablation.json").write_text(json.dumps(table, indent=2) + "\n")
-    (out_dir / "ablation.md").write_text(markdown)
+    write_json(out_dir / "ablation.json", table, indent=2)
+    write_text(out_dir / "ablation.md", markdown)
     return AblationResult(
         table, markdown, [*paths, out_dir / "ablation.json", out_dir / "ablation.md"]
     )

@@ -22,12 +22,15 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..cli_args import MAX_WORKERS, int_in
 from ..config_cli import add_set_argument
+from ..files import check_output_dir, check_output_file
 
 if TYPE_CHECKING:
     from .evaluation import EvalOptions
 
 DEFAULT_HIL = ("lightbox", "sunlamp")
+MAX_BATCH = 4096
 
 
 def _add_model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
@@ -45,8 +48,12 @@ def _add_model_options(p: argparse.ArgumentParser, required: bool = True) -> Non
         "--raw-weights", action="store_true", help="use the raw weights instead of the EMA weights"
     )
     p.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N (default: auto)")
-    p.add_argument("--batch-size", type=int, default=None, help="default: eval.batch_size")
-    p.add_argument("--workers", type=int, default=None, help="default: data.num_workers")
+    p.add_argument(
+        "--batch-size", type=int_in(1, MAX_BATCH), default=None, help="default: eval.batch_size"
+    )
+    p.add_argument(
+        "--workers", type=int_in(0, MAX_WORKERS), default=None, help="default: data.num_workers"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -92,6 +99,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from .evaluation import evaluate_checkpoint
     from .tables import to_markdown
 
+    check_output_dir(args.out)
     boxes = None if args.boxes is None else [args.boxes]
     options = _options(args, args.domains, report=not args.no_report, boxes=boxes)
     result = evaluate_checkpoint(args.checkpoint, args.data, args.out, options)
@@ -151,6 +159,7 @@ def _submit(args: argparse.Namespace) -> int:
     from ..errors import UserError
     from .kelvins import write_submission
 
+    check_output_file(args.out)  # before the evaluation, not after
     if args.predictions:
         predictions = _submission_rows(args.predictions, args.boxes)
     elif args.checkpoint and args.data:
@@ -169,6 +178,8 @@ def _score(args: argparse.Namespace) -> int:
     from .kelvins import read_submission
     from .tables import results_table, to_markdown, write_tables
 
+    if args.out:
+        check_output_dir(args.out)
     predictions = read_submission(args.submission, open_speedplus(args.data))
     table = results_table(
         predictions,
@@ -193,6 +204,7 @@ def _report(args: argparse.Namespace) -> int:
     from .tables import read_table
 
     eval_dir = Path(args.eval)
+    check_output_dir(args.out or eval_dir / "report")
     table = read_table(eval_dir / "metrics.json")
     predictions = read_predictions_csv(eval_dir / "predictions.csv")
     checkpoint = args.checkpoint or table.get("meta", {}).get("checkpoint")
@@ -214,6 +226,7 @@ def _report(args: argparse.Namespace) -> int:
 def _ablate(args: argparse.Namespace) -> int:
     from .ablation import AblationOptions, run_ablation
 
+    check_output_dir(args.out)
     options = AblationOptions(
         configs=args.configs,
         runs=args.runs,
@@ -315,8 +328,8 @@ def _register_report_ablate(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--boxes-file", default=None, metavar="CSV", help="boxes for --boxes file")
     p.add_argument("--raw-weights", action="store_true", help="evaluate the raw weights")
     p.add_argument("--device", default="auto")
-    p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--batch-size", type=int_in(1, MAX_BATCH), default=None)
+    p.add_argument("--workers", type=int_in(0, MAX_WORKERS), default=None)
     p.add_argument("--no-progress", action="store_true")
     add_set_argument(p)
     p.set_defaults(func=_ablate)

@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from ..constants import TANGO_KEYPOINTS_M, TANGO_WIREFRAME_EDGES
+from ..files import atomic_output
 from ..geometry import box_from_points, crop_from_box, project_points
 from .predictions import POSE_OUTPUT_NAMES, DomainPredictions
 
@@ -306,7 +307,7 @@ def _mask_panel(ax, mask_pred: np.ndarray, mask_true: np.ndarray | None) -> None
 def save_png(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
     """Write ``fig`` as PNG (creating folders) and release it; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", dpi=dpi)
+    with atomic_output(path) as f:
+        fig.savefig(f, format="png", dpi=dpi)
     fig.clear()
     return path

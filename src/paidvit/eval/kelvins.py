@@ -33,6 +33,7 @@ import numpy as np
 from ..constants import HIL_DOMAINS
 from ..data import SampleRecord, SpeedPlusRoot
 from ..errors import UserError
+from ..files import regular_file, write_text
 from .csv_text import format_number, parse_number
 from .predictions import DomainPredictions
 
@@ -91,9 +92,7 @@ def write_submission(path: str | Path, predictions: Iterable[DomainPredictions])
                 raise UserError(f"{path}: cannot write {p.domain} image {name!r}: {exc}") from None
     if not lines:
         raise UserError(f"{path}: nothing to submit (no lightbox or sunlamp predictions)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text(path, "\n".join(lines) + "\n")
 
 
 def _parse_line(text: str, line: int) -> tuple[SubmissionRow | None, str | None]:
@@ -135,8 +134,7 @@ def parse_lines(
     message per malformed line (``empty`` for an empty file). Raises :class:`UserError`
     for a missing or undecodable file (``kind`` names it).
     """
-    if not path.is_file():
-        raise UserError(f"{path}: {kind} file not found")
+    regular_file(path, f"{kind} file", missing=f"{kind} file not found")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -21,6 +21,7 @@ and neutralised against spreadsheet formulas (a leading ``'`` before ``=``, ``+`
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,7 @@ import numpy as np
 
 from ..constants import HIL_DOMAINS
 from ..errors import UserError
+from ..files import regular_file, write_text
 from ..metrics import PoseScores, speed_score
 from .csv_text import format_number, neutralise, parse_number, restore
 
@@ -186,12 +188,11 @@ def write_predictions_csv(path: str | Path, predictions: Iterable[DomainPredicti
             rows.extend(_rows(pred, columns))
         except UserError as exc:
             raise UserError(f"{path}: refusing to write {exc}") from None
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        writer.writerows(rows)
-    return path
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(columns)
+    writer.writerows(rows)
+    return write_text(path, text.getvalue())
 
 
 def _float_block(rows: list[dict[str, str]], names: tuple[str, ...], path: Path) -> np.ndarray:
@@ -217,9 +218,7 @@ def read_predictions_csv(path: str | Path) -> list[DomainPredictions]:
 
     The stored errors are not read: they are recomputed from the poses by :meth:`scores`.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: predictions file not found")
+    path = regular_file(path, "predictions file", missing="predictions file not found")
     with path.open(newline="") as f:
         reader = csv.DictReader(f)
         header = tuple(reader.fieldnames or ())

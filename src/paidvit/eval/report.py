@@ -24,6 +24,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from ..files import ensure_dir, write_text
 from . import figures
 from .cases import Case
 from .predictions import DomainPredictions
@@ -148,8 +149,7 @@ def build_report(
     ``predictions`` and ``cases`` are those of one box source, ``source`` (named on the
     page); the tables show every source of ``table``."""
     out_dir = Path(out_dir)
-    fig_dir = out_dir / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir = ensure_dir(out_dir / "figures")
     meta = table.get("meta", {})
     (headline, on_off) = table_cells(table)
     body = [
@@ -172,6 +172,4 @@ def build_report(
         f"<title>paidvit evaluation report</title><style>{_CSS}</style></head>"
         "<body>\n" + "\n".join(body) + "\n</body></html>\n"
     )
-    path = out_dir / "index.html"
-    path.write_text(page, encoding="utf-8")
-    return path
+    return write_text(out_dir / "index.html", page)

@@ -13,7 +13,6 @@ through :meth:`DomainPredictions.scores`.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ import numpy as np
 
 from ..constants import ROTATION_ERROR_THRESHOLD_DEG, TRANSLATION_ERROR_THRESHOLD
 from ..errors import UserError
+from ..files import read_json, regular_file, write_json, write_text
 from ..metrics import PoseScores
 from .boxes import DESCRIPTIONS
 from .predictions import DomainPredictions, official_thresholds
@@ -173,22 +173,17 @@ def write_tables(
 ) -> list[Path]:
     """Write ``<stem>.json`` and ``<stem>.md`` into ``out_dir``; returns both paths."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     json_path, md_path = out_dir / f"{stem}.json", out_dir / f"{stem}.md"
-    json_path.write_text(json.dumps(table, indent=2, sort_keys=False) + "\n")
-    md_path.write_text(to_markdown(table))
+    write_json(json_path, table, indent=2)
+    write_text(md_path, to_markdown(table))
     return [json_path, md_path]
 
 
 def read_table(path: str | Path) -> dict[str, Any]:
     """Read a ``metrics.json`` written by :func:`write_tables`."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: metrics file not found")
-    try:
-        table = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: malformed JSON: {exc}") from None
+    regular_file(path, "metrics file", missing="metrics file not found")
+    table = read_json(path, "metrics file")
     if not isinstance(table, dict) or not isinstance(table.get("domains"), dict):
         raise UserError(f"{path}: not a paidvit metrics file (no 'domains' object)")
     if not isinstance(table.get("sources"), dict):

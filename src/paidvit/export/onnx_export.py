@@ -35,6 +35,7 @@ import torch
 from torch import Tensor, nn
 
 from ..errors import UserError
+from ..files import check_output_file, write_bytes
 
 logger = logging.getLogger(__name__)
 
@@ -95,15 +96,22 @@ def example_inputs(
     return image, crop, K, dist
 
 
-def _export(graph: PoseGraph, args: tuple[Tensor, ...], path: Path, opset: int, exporter: str):
+def _export(graph: PoseGraph, args: tuple[Tensor, ...], opset: int, exporter: str):
+    """The exported graph as an ``onnx.ModelProto`` (in memory: the file is written once,
+    atomically, by :func:`export_onnx`)."""
+    import io
+
+    import onnx
+
     names = graph.output_names
     common = dict(input_names=list(INPUT_NAMES), output_names=list(names), opset_version=opset)
     if exporter == "torchscript":
         axes = {name: {0: "batch"} for name in (*INPUT_NAMES, *names)}
+        buffer = io.BytesIO()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # legacy-exporter deprecation and tracer notes
-            torch.onnx.export(graph, args, str(path), dynamic_axes=axes, dynamo=False, **common)
-        return
+            torch.onnx.export(graph, args, buffer, dynamic_axes=axes, dynamo=False, **common)
+        return onnx.load_model_from_string(buffer.getvalue())
     try:
         import onnxscript  # noqa: F401
     except ImportError:
@@ -113,19 +121,20 @@ def _export(graph: PoseGraph, args: tuple[Tensor, ...], path: Path, opset: int, 
         ) from None
     batch = torch.export.Dim("batch", min=1, max=4096)
     shapes = tuple({0: batch} for _ in INPUT_NAMES)
-    torch.onnx.export(graph, args, str(path), dynamo=True, dynamic_shapes=shapes, **common)
+    program = torch.onnx.export(graph, args, dynamo=True, dynamic_shapes=shapes, **common)
+    return program.model_proto
 
 
 def check_export_target(path: str | Path, opset: int, exporter: Exporter = "torchscript") -> Path:
-    """Raise :class:`UserError` unless ``path``'s folder exists and ``opset`` is in
-    17..:data:`MAX_OPSET` of the exporter."""
+    """Raise :class:`UserError` unless ``path``'s folder exists and is writable, ``path``
+    is not a folder, and ``opset`` is in 17..:data:`MAX_OPSET` of the exporter."""
     if not MIN_OPSET <= opset <= MAX_OPSET[exporter]:
         raise UserError(f"--opset must be in {MIN_OPSET}..{MAX_OPSET[exporter]} for the "
                         f"{exporter} exporter, got {opset}")  # fmt: skip
     path = Path(path)
     if not path.parent.is_dir():
         raise UserError(f"{path.parent}: output folder not found")
-    return path
+    return check_output_file(path)
 
 
 def export_onnx(
@@ -152,13 +161,12 @@ def export_onnx(
     graph = PoseGraph(model).eval()
     args = example_inputs(2, int(model.img_size))
     with torch.no_grad():
-        _export(graph, args, path, opset, exporter)
-    proto = onnx.load(str(path))
+        proto = _export(graph, args, opset, exporter)
     for key, value in (metadata or {}).items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, json.dumps(value)
     onnx.checker.check_model(proto)
-    onnx.save(proto, str(path))
+    write_bytes(path, proto.SerializeToString())
     written = graph_opset(proto)
     if written != opset:  # the dynamo exporter falls back to its own opset (18) when asked 17
         logger.warning("%s: the %s exporter wrote opset %d, not %d", path, exporter, written, opset)

@@ -8,11 +8,11 @@ fields plus the image path and checkpoint) and ``DIR/<stem>_overlay.png``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 from ..errors import UserError
+from ..files import check_output_dir, ensure_dir, write_image, write_json
 
 
 def parse_bbox(text: str) -> tuple[float, float, float, float]:
@@ -41,7 +41,6 @@ def _output_stems(images: list[Path]) -> list[str]:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    import cv2
     from tqdm import tqdm
 
     from ..data.speedplus import read_camera
@@ -54,8 +53,7 @@ def _predict(args: argparse.Namespace) -> int:
     stems = _output_stems(images)
     bbox = parse_bbox(args.bbox) if args.bbox is not None else None
     camera = read_camera(args.camera) if args.camera is not None else None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(check_output_dir(args.out))
     device = resolve_device(args.device)
     predictor = Predictor.from_checkpoint(args.checkpoint, device, use_ema=not args.raw_weights)
     if args.mask_threshold is not None:
@@ -71,13 +69,13 @@ def _predict(args: argparse.Namespace) -> int:
         timings["total"] += decode_ms - timings["decode"]
         timings["decode"] = decode_ms  # file decoding, not only the array conversion
         record = {"image": str(image), "checkpoint": str(args.checkpoint), **result.to_dict()}
-        (out / f"{stem}.json").write_text(json.dumps(record, indent=2) + "\n")
+        write_json(out / f"{stem}.json", record, indent=2)
         if not args.no_overlay:
             cam = resolve_camera(camera, result.image_size, str(image))
             picture = draw_pose_overlay(
                 gray, result.R_cam_obj, result.t_cam_obj, cam.K, cam.dist, result.box
             )
-            cv2.imwrite(str(out / f"{stem}_overlay.png"), picture)
+            write_image(out / f"{stem}_overlay.png", picture)
         if len(images) == 1:
             q, t = result.q_wxyz, result.t_cam_obj
             print(

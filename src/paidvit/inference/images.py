@@ -24,6 +24,7 @@ from torch import Tensor
 
 from ..config import ModelConfig
 from ..errors import UserError
+from ..files import regular_file
 from ..geometry import crop_to_input_affine, resize_affine
 
 IMAGE_SUFFIXES: tuple[str, ...] = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".pgm")
@@ -79,9 +80,7 @@ def read_image(path: str | Path) -> np.ndarray:
     """
     from ..data.decoding import decode_any
 
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: image not found")
+    path = regular_file(path, "image", missing="image not found")
     decoded = decode_any(path)
     try:
         return to_gray_float(decoded, channel_order="bgr")

@@ -18,11 +18,14 @@ from __future__ import annotations
 import argparse
 import re
 
+from ..cli_args import MAX_SEED, MAX_WORKERS
 from ..errors import UserError
 
 DEFAULT_COUNTS = {"train": 240, "val": 60, "lightbox": 60, "sunlamp": 60}
 DEFAULT_SIZE = "640x400"
 DEFAULT_WORKERS = 1
+MAX_IMAGES = 1_000_000
+"""Images per split one command renders (SPEED+ has 60,000 in all)."""
 SHEET_SAMPLES = 4
 SHEET_WIDTH_PX = 320
 USAGE = (
@@ -43,10 +46,12 @@ def parse_size(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
-def parse_count(option: str, text: str) -> int:
-    """A non-negative integer option value; UserError naming the option otherwise."""
-    if not re.fullmatch(r"\s*-?\d+\s*", text) or int(text) < 0:
+def parse_count(option: str, text: str, high: int = MAX_IMAGES) -> int:
+    """An integer option value in ``0..high``; UserError naming the option otherwise."""
+    if not re.fullmatch(r"\s*-?\d{1,20}\s*", text) or int(text) < 0:
         raise UserError(f"{option} must be a non-negative integer, got {text!r}")
+    if int(text) > high:
+        raise UserError(f"{option} must be at most {high}, got {int(text)}")
     return int(text)
 
 
@@ -58,7 +63,7 @@ def _generate(args: argparse.Namespace) -> int:
     if args.root is not None:
         raise UserError(f"unexpected argument {args.root!r} (did you mean `synth sheet ROOT`?)")
     counts = {k: parse_count(f"--{k}", getattr(args, k)) for k in DEFAULT_COUNTS}
-    workers = parse_count("--workers", args.workers)
+    workers = parse_count("--workers", args.workers, MAX_WORKERS)
     if workers < 1:
         raise UserError("--workers must be at least 1")
     summary = generate_dataset(
@@ -68,7 +73,7 @@ def _generate(args: argparse.Namespace) -> int:
         n_lightbox=counts["lightbox"],
         n_sunlamp=counts["sunlamp"],
         size=parse_size(args.size),
-        seed=parse_count("--seed", args.seed),
+        seed=parse_count("--seed", args.seed, MAX_SEED),
         workers=workers,
         progress=not args.quiet,
         pose_sampler=CorridorPoseSampler() if args.corridor else UniformPoseSampler(),
@@ -85,7 +90,7 @@ def _sheet(args: argparse.Namespace) -> int:
 
     if args.root is None:
         raise UserError("`synth sheet` needs the dataset ROOT to draw")
-    n, width = parse_count("--n", args.n), parse_count("--width", args.width)
+    n, width = parse_count("--n", args.n, 64), parse_count("--width", args.width, 4096)
     if width < 16:
         raise UserError(f"--width must be at least 16 pixels, got {width}")
     print(draw_contact_sheet(args.root, args.out, n_per_domain=n, width=width))

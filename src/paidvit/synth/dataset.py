@@ -6,6 +6,11 @@
     OUT/synthetic/images/img000001.jpg ...   train.json  validation.json  masks/*.png
     OUT/lightbox/images/img000001.jpg ...    test.json   masks/*.png
     OUT/sunlamp/images/img000001.jpg ...     test.json   masks/*.png
+    OUT/paidvit-manifest.json                every file synth writes, recorded before writing
+
+``--overwrite`` (``overwrite=True``) removes exactly the files the manifest records, so
+files added beside them survive, and a folder without synth's manifest (a real SPEED+
+root) is never overwritten. Every file is written atomically (temporary file, rename).
 
 Training images are ``img000001 … img<n_train>``, validation images continue the
 numbering in the same ``synthetic/images`` folder; lightbox and sunlamp each start at
@@ -20,11 +25,9 @@ number of workers.
 
 from __future__ import annotations
 
-import json
 import logging
 import multiprocessing as mp
 import os
-import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -38,6 +41,15 @@ import torch
 from .. import geometry
 from ..data.speedplus import SPLITS
 from ..errors import UserError
+from ..files import (
+    MANIFEST_NAME,
+    FolderLock,
+    Manifest,
+    check_output_dir,
+    folder_is_empty,
+    write_bytes,
+    write_json,
+)
 from .camera import CameraModel, speedplus_camera, torch_threads
 from .poses import PoseSampler, UniformPoseSampler
 from .stats import DomainStats, ImageCounts, image_counts
@@ -158,28 +170,48 @@ def _check_arguments(counts: dict[str, int], size: tuple[int, int], seed: int, w
         raise UserError(f"workers must be a positive integer, got {workers}")
 
 
-def _prepare_out_dir(out: Path, overwrite: bool) -> None:
-    """Create OUT, or clear the dataset in it with ``overwrite``; UserError otherwise."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        if not (out / "camera.json").is_file():
-            raise UserError(f"{out}: folder is not empty and holds no dataset; choose another")
+SHEET_NAME = "contact_sheet.png"
+
+
+def _planned(tasks: list[_Task]) -> tuple[list[str], list[str]]:
+    """Every file (and folder) a generation of ``tasks`` writes, relative to OUT."""
+    domains = sorted({f for f, _ in SPLITS.values()})
+    files = ["camera.json", SHEET_NAME, *(f"{f}/{name}" for f, name in SPLITS.values())]
+    for task in tasks:
+        folder = SPLITS[task.split][0]
+        files += [f"{folder}/images/{task.filename}",
+                  f"{folder}/masks/{Path(task.filename).stem}.png"]  # fmt: skip
+    dirs = [*domains, *(f"{d}/{sub}" for d in domains for sub in ("images", "masks"))]
+    return files, dirs
+
+
+def _prepare_out_dir(out: Path, overwrite: bool, tasks: list[_Task]) -> Manifest:
+    """Claim OUT for this dataset; with ``overwrite`` first remove the files an earlier
+    generation recorded in OUT's manifest, and nothing else. A folder synth did not
+    write (a real SPEED+ root) is never overwritten. The caller holds OUT's lock."""
+    manifest = Manifest.read(out)
+    if manifest is None and not folder_is_empty(out):
+        if (out / "camera.json").is_file():
+            raise UserError(f"{out}: holds a dataset that paidvit synth did not write (no "
+                            f"{MANIFEST_NAME}); it is never overwritten; choose another "
+                            "OUT")  # fmt: skip
+        raise UserError(f"{out}: folder is not empty and holds no dataset; choose another")
+    if manifest is not None and manifest.tool == "synth" and manifest.files:
         if not overwrite:
             raise UserError(f"{out}: already holds a dataset; pass --overwrite to replace it")
-        for folder in {f for f, _ in SPLITS.values()}:
-            shutil.rmtree(out / folder, ignore_errors=True)
-        for name in ("camera.json", "contact_sheet.png"):
-            (out / name).unlink(missing_ok=True)
+        kept = manifest.clear()
+        if kept:
+            log.warning("%s: --overwrite kept %d file(s) synth did not write, e.g. %s", out,
+                        len(kept), kept[0])  # fmt: skip
+    manifest = Manifest.claim(out, "synth", what="synthetic dataset folder")
+    files, dirs = _planned(tasks)
+    manifest.add(files, dirs=dirs)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        for folder in {f for f, _ in SPLITS.values()}:
-            (out / folder / "images").mkdir(parents=True, exist_ok=True)
-            (out / folder / "masks").mkdir(parents=True, exist_ok=True)
+        for d in dirs:
+            (out / d).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{out}: cannot create the dataset folders: {exc.strerror}") from None
-    if not os.access(out, os.W_OK):
-        raise UserError(f"{out}: folder is not writable")
+    return manifest
 
 
 def _tasks(counts: dict[str, int]) -> list[_Task]:
@@ -222,8 +254,9 @@ def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> _Result:
         raise RuntimeError(f"OpenCV could not encode {task.filename}")
     t4 = time.perf_counter()
     folder = job.root / SPLITS[task.split][0]
-    (folder / "images" / task.filename).write_bytes(jpg.tobytes())
-    (folder / "masks" / (Path(task.filename).stem + ".png")).write_bytes(png.tobytes())
+    write_bytes(folder / "images" / task.filename, jpg.tobytes(), durable=False)
+    write_bytes(folder / "masks" / (Path(task.filename).stem + ".png"), png.tobytes(),
+                durable=False)  # fmt: skip
     q, r = geometry.pose_to_speedplus_label(torch.from_numpy(R), torch.from_numpy(t))
     label = {
         "filename": task.filename,
@@ -318,10 +351,6 @@ def _run(job: _Job, tasks: list[_Task], workers: int, progress: bool):
         bar.close()
 
 
-def _write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(data, indent=1) + "\n")
-
-
 def generate_dataset(
     out_dir: str | Path,
     *,
@@ -339,7 +368,7 @@ def generate_dataset(
     """Render a SPEED+-layout dataset into ``out_dir`` (see the module docstring).
 
     Args:
-        out_dir: a new or empty folder (or one holding a dataset, with ``overwrite``).
+        out_dir: a new or empty folder (or one holding a dataset synth wrote, with ``overwrite``).
         n_train, n_val, n_lightbox, n_sunlamp: images per split (≥ 0).
         size: ``(width, height)``; the SPEED+ camera is scaled to it (``camera.json``).
         seed: the dataset seed; the output bytes depend only on it and the arguments.
@@ -347,7 +376,7 @@ def generate_dataset(
         progress: show a tqdm progress bar.
         pose_sampler: a :class:`~paidvit.synth.poses.PoseSampler` (default
             :class:`~paidvit.synth.poses.UniformPoseSampler`).
-        overwrite: replace a dataset already in ``out_dir``.
+        overwrite: replace a dataset synth wrote in ``out_dir`` (only its recorded files).
 
     Returns:
         the :class:`SynthSummary` (counts, time, per-domain statistics).
@@ -356,11 +385,28 @@ def generate_dataset(
     size = tuple(size)  # type: ignore[assignment]
     _check_arguments(counts, size, seed, workers)
     root = Path(out_dir)
-    _prepare_out_dir(root, overwrite)
-    camera = speedplus_camera(size)
-    _write_json(root / "camera.json", camera.to_json())
-    job = _Job(root, camera, int(seed), pose_sampler or UniformPoseSampler())
+    if os.path.lexists(root) and not root.is_dir():
+        raise UserError(f"{root}: exists and is not a folder")
+    check_output_dir(root, option="OUT")
     tasks = _tasks(counts)
+    with FolderLock(root, "dataset folder"):
+        _prepare_out_dir(root, overwrite, tasks)
+        return _generate(root, counts, size, tasks, int(seed), workers, progress, pose_sampler)
+
+
+def _generate(
+    root: Path,
+    counts: dict[str, int],
+    size: tuple[int, int],
+    tasks: list[_Task],
+    seed: int,
+    workers: int,
+    progress: bool,
+    pose_sampler: PoseSampler | None,
+) -> SynthSummary:
+    camera = speedplus_camera(size)
+    write_json(root / "camera.json", camera.to_json())
+    job = _Job(root, camera, seed, pose_sampler or UniformPoseSampler())
     labels: dict[str, list[dict]] = {split: [] for split in counts}
     per_domain: dict[str, list[ImageCounts]] = {}
     stage_s = dict.fromkeys(STAGES, 0.0)
@@ -373,7 +419,7 @@ def generate_dataset(
             stage_s[stage] += seconds
     for split, entries in labels.items():
         folder, label_file = SPLITS[split]
-        _write_json(root / folder / label_file, entries)
+        write_json(root / folder / label_file, entries)
     seconds = time.perf_counter() - start
     return SynthSummary(
         root=root,

@@ -17,6 +17,7 @@ from .. import geometry
 from ..constants import TANGO_KEYPOINTS_M, TANGO_WIREFRAME_EDGES
 from ..data.speedplus import SampleRecord, SpeedPlusRoot, open_speedplus
 from ..errors import UserError
+from ..files import IMAGE_SUFFIXES, check_output_file, regular_file, write_image
 
 SHEET_ROWS: tuple[tuple[str, str], ...] = (
     ("synthetic/train", "synthetic"),
@@ -43,7 +44,10 @@ def _thumbnail(root: SpeedPlusRoot, record: SampleRecord, width: int) -> np.ndar
     """``(h, width, 3)`` uint8 BGR thumbnail with the overlays."""
     import cv2
 
-    image = cv2.imread(str(record.image_path), cv2.IMREAD_GRAYSCALE)
+    image = cv2.imread(
+        str(regular_file(record.image_path, "image", root=root.enclosing_root)),
+        cv2.IMREAD_GRAYSCALE,
+    )
     if image is None:
         raise UserError(f"{record.image_path}: cannot read the image")
     scale = width / image.shape[1]
@@ -52,7 +56,10 @@ def _thumbnail(root: SpeedPlusRoot, record: SampleRecord, width: int) -> np.ndar
         cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA), cv2.COLOR_GRAY2BGR
     )
     if record.mask_path is not None:
-        mask = cv2.imread(str(record.mask_path), cv2.IMREAD_GRAYSCALE)
+        mask = cv2.imread(
+            str(regular_file(record.mask_path, "mask", root=root.enclosing_root)),
+            cv2.IMREAD_GRAYSCALE,
+        )
         if mask is not None:
             small = cv2.resize(mask, (width, height), interpolation=cv2.INTER_AREA)
             contours, _ = cv2.findContours(
@@ -103,6 +110,8 @@ def draw_contact_sheet(
 
     if n_per_domain < 1:
         raise UserError(f"the number of samples per domain must be positive, got {n_per_domain}")
+    out = Path(out_png) if out_png is not None else Path(root) / "contact_sheet.png"
+    check_output_file(out, suffixes=IMAGE_SUFFIXES)
     ds = open_speedplus(root)
     rows = []
     for split, title in SHEET_ROWS:
@@ -114,7 +123,4 @@ def draw_contact_sheet(
         raise UserError(f"{root}: no labelled images to draw")
     width_px = max(r.shape[1] for r in rows)
     rows = [np.pad(r, ((0, GAP_PX), (0, width_px - r.shape[1]), (0, 0))) for r in rows]
-    out = Path(out_png) if out_png is not None else Path(root) / "contact_sheet.png"
-    if not cv2.imwrite(str(out), np.concatenate(rows)[:-GAP_PX], [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-        raise UserError(f"{out}: cannot write the contact sheet")
-    return out
+    return write_image(out, np.concatenate(rows)[:-GAP_PX], [cv2.IMWRITE_PNG_COMPRESSION, 9])

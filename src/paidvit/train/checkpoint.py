@@ -17,15 +17,14 @@ rng                :func:`paidvit.train.runtime.capture_rng_state` of rank 0
 metrics            the latest validation summaries
 =================  ============================================================
 
-Writes go to a temporary file in the same folder, are fsynced and then renamed over the
-target (``os.replace``): a crash or a full disk during the write leaves the previous
-file intact.
+Writes go through :func:`paidvit.files.atomic_output` (a temporary file in the same
+folder, fsync, ``os.replace``): a crash or a full disk during the write leaves the
+previous file intact.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import pickle
 import subprocess
 from dataclasses import asdict, dataclass
@@ -38,6 +37,7 @@ from torch import nn
 from .. import __version__
 from ..config import Config, config_from_dict, config_to_dict, flatten_tree
 from ..errors import UserError
+from ..files import atomic_output, regular_file
 
 logger = logging.getLogger(__name__)
 
@@ -93,32 +93,12 @@ def git_sha() -> str | None:
 
 
 def atomic_save(obj: Any, path: str | Path) -> None:
-    """``torch.save`` to a temporary file beside ``path``, fsync, then rename over ``path``.
-
-    On any failure the temporary file is removed and the exception re-raised; an existing
-    ``path`` is never left half-written.
-    """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    try:
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dir_fd)
-    except OSError:
-        pass
-    finally:
-        os.close(dir_fd)
+    """``torch.save`` through :func:`paidvit.files.atomic_output`: a temporary file beside
+    ``path``, fsync, rename. A failure leaves an existing ``path`` intact; a full disk or
+    any other write failure is an :class:`~paidvit.files.OutputError` (``torch.save``'s
+    own ``RuntimeError`` carries no reason)."""
+    with atomic_output(path) as f:
+        torch.save(obj, f)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -130,8 +110,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoints" / "last.pt"
-    if not path.is_file():
-        raise UserError(f"{path}: checkpoint not found")
+    regular_file(path, "checkpoint", missing="checkpoint not found")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except (

@@ -18,11 +18,12 @@ import torch
 from ..config import Config, ModelConfig, config_to_yaml, validate_config
 from ..data import ILLUM_TARGET_NAMES
 from ..errors import UserError
+from ..files import FolderLock
 from ..models import build_model, count_parameters, resolve_weights, without_pretrained_weights
 from .checkpoint import TrainProgress, git_sha, load_checkpoint, model_config_changes
 from .data_setup import build_train_data
 from .distributed import DistEnv, broadcast_object, init_distributed, teardown
-from .run_dir import MetricsLog, RunDir, prepare_run_dir, write_run_info
+from .run_dir import MetricsLog, RunDir, lock_run_dir, prepare_run_dir, write_run_info
 from .runtime import restore_rng_state, seed_everything, set_deterministic
 from .trainer import Trainer
 
@@ -105,8 +106,9 @@ def train(
         raise UserError("no dataset: pass --data ROOT (or set data.root)")
     run = RunDir(Path(out_dir))
     env = init_distributed(cfg.train.device)
-    clean = False
+    clean, lock = False, None
     try:
+        lock = _prepare_run_dir(env, run, resume)
         result = _train(cfg, env, run, resume, progress)
         clean = True
         return result
@@ -115,23 +117,30 @@ def train(
         raise
     finally:
         teardown(env, synchronise=clean)
+        if lock is not None:
+            lock.release()
 
 
-def _prepare_run_dir(env: DistEnv, run: RunDir, resume: bool) -> None:
-    """Rank 0 checks (and for a fresh start clears) the run folder; all ranks share the verdict."""
-    problem = None
+def _prepare_run_dir(env: DistEnv, run: RunDir, resume: bool) -> FolderLock | None:
+    """Rank 0 takes the run folder's lock, checks the folder (and for a fresh start clears
+    what an earlier attempt wrote); all ranks share the verdict. Returns rank 0's lock."""
+    problem, lock = None, None
     if env.is_main:
         try:
+            lock = lock_run_dir(run)
             prepare_run_dir(run, resume)
         except UserError as exc:
             problem = str(exc)
+            if lock is not None:
+                lock.release()
+                lock = None
     problem = broadcast_object(env, problem)
     if problem:
         raise UserError(problem)
+    return lock
 
 
 def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool, progress: bool) -> TrainResult:
-    _prepare_run_dir(env, run, resume)
     set_deterministic(cfg.train.deterministic)
     ckpt = load_checkpoint(run.last) if resume else None
     changes = model_config_changes(ckpt["config"], cfg) if ckpt is not None else []

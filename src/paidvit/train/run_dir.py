@@ -10,6 +10,8 @@
     RUN_DIR/checkpoints/last.pt    the latest checkpoint (--resume continues from it)
     RUN_DIR/checkpoints/best.pt    the checkpoint with the best validation score
     RUN_DIR/skipped_samples.json   the dataset entries left out by --skip-bad
+    RUN_DIR/paidvit-manifest.json  what training wrote here (the only files it removes)
+    RUN_DIR/paidvit.lock           while a process writes the folder: its pid and host
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ import logging
 import math
 import os
 import platform
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -29,6 +30,8 @@ from typing import Any
 from .. import __version__
 from ..data.checks import SKIPPED_FILE
 from ..errors import UserError
+from ..files import FolderLock, Manifest, ensure_dir, remove_temp_files, write_json, write_text
+from ..files.atomic import reason
 
 logger = logging.getLogger(__name__)
 
@@ -72,37 +75,85 @@ class RunDir:
         return self.root / SKIPPED_FILE
 
 
+RUN_FILES: tuple[str, ...] = (
+    "config.yaml", "run.json", "run.json.unreadable", "metrics.jsonl", SKIPPED_FILE,
+    "checkpoints/last.pt", "checkpoints/best.pt",
+)  # fmt: skip
+"""What training writes into a run folder (recorded in its manifest before writing)."""
+RUN_PATTERNS: tuple[str, ...] = ("tb/events.out.tfevents.*",)
+RUN_DIRS: tuple[str, ...] = ("checkpoints", "tb")
+
+
+def lock_run_dir(run: RunDir) -> FolderLock:
+    """Take the run folder's lock (one writer at a time) and remove the temporary files a
+    killed checkpoint write left; raises :class:`UserError` naming the holder."""
+    lock = FolderLock(run.root, "run folder").acquire()
+    remove_temp_files(run.checkpoints, any_pid=True)
+    return lock
+
+
+def claim_run_dir(run: RunDir) -> Manifest:
+    """The run folder's manifest: a new or empty folder, one of ours, or a run folder of an
+    older paidvit (it has ``run.json``); :class:`UserError` for any other folder."""
+    manifest = Manifest.claim(run.root, "train", adopt=run.run_json.is_file(), what="run folder")
+    manifest.add(RUN_FILES, RUN_PATTERNS, RUN_DIRS)
+    return manifest
+
+
 def prepare_run_dir(run: RunDir, resume: bool) -> None:
     """Check the folder for a new run or a resume; raises :class:`UserError` naming it.
 
-    A new run needs an empty (or absent) folder, or one where a run started but never
-    wrote a checkpoint (its logs are then cleared). Resuming needs ``checkpoints/last.pt``.
+    The caller holds the folder's lock (:func:`lock_run_dir`). A new run needs an empty
+    (or absent) folder, or one where a run started but never wrote a checkpoint (the
+    files that run wrote are then removed, nothing else). Resuming needs
+    ``checkpoints/last.pt``.
     """
     if resume:
         if not run.last.is_file():
             raise UserError(f"{run.root}: no checkpoints/last.pt to resume from")
+        claim_run_dir(run)
         return
     if run.last.is_file():
         raise UserError(
             f"{run.root}: holds a run with a checkpoint; continue it with --resume {run.root} "
             "or choose a new --out"
         )
-    if not run.root.exists() or not any(run.root.iterdir()):
-        return
+    restart = run.run_json.is_file()
+    manifest = claim_run_dir(run)
+    if restart:
+        logger.warning("%s: restarting a run that never wrote a checkpoint", run.root)
+        manifest.clear()
+        manifest.add(RUN_FILES, RUN_PATTERNS, RUN_DIRS)
+
+
+def clear_run_dir(run: RunDir) -> list[Path]:
+    """Delete a run (``demo --fresh``): every file training wrote, nothing else.
+
+    Takes the folder's lock for the time it takes; returns the files kept (not written
+    by training). An absent folder is fine.
+    """
+    if not run.root.exists():
+        return []
+    with lock_run_dir(run):
+        return claim_run_dir(run).clear()
+
+
+def _read_run_info(run: RunDir) -> dict[str, Any]:
+    """``run.json`` of a resumed run; an unreadable one is kept as ``run.json.unreadable``."""
     if not run.run_json.is_file():
-        raise UserError(
-            f"{run.root}: the folder is not empty and not a paidvit run; choose a new --out"
-        )
-    logger.warning("%s: restarting a run that never wrote a checkpoint", run.root)
-    shutil.rmtree(run.tensorboard, ignore_errors=True)
-    for path in (run.metrics, run.skipped):
-        path.unlink(missing_ok=True)
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+        return {"resumes": []}
+    try:
+        info = json.loads(run.run_json.read_bytes())
+        if isinstance(info, dict) and isinstance(info.get("resumes", []), list):
+            return info
+        problem = "not a run.json object"
+    except (ValueError, RecursionError) as exc:
+        problem = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    kept = run.run_json.with_name("run.json.unreadable")
+    os.replace(run.run_json, kept)
+    logger.warning("%s: unreadable (%s); kept as %s, a new run.json starts here",
+                   run.run_json, problem, kept.name)  # fmt: skip
+    return {"resumes": [], "previous_run_json": kept.name}
 
 
 def write_run_info(
@@ -120,14 +171,36 @@ def write_run_info(
         "git_sha": git_sha,
         "paidvit_version": __version__,
     }
-    run.checkpoints.mkdir(parents=True, exist_ok=True)
+    ensure_dir(run.checkpoints)
     if resumed_step is None:
         info = {**entry, "started_at": now, "torch_version": torch.__version__, "resumes": []}
-        _write_text_atomic(run.config, config_yaml)
+        write_text(run.config, config_yaml)
     else:
-        info = json.loads(run.run_json.read_text()) if run.run_json.is_file() else {"resumes": []}
+        info = _read_run_info(run)
         info.setdefault("resumes", []).append({**entry, "step": resumed_step})
-    _write_text_atomic(run.run_json, json.dumps(info, indent=2) + "\n")
+    write_json(run.run_json, info, indent=2)
+
+
+def read_metrics(path: str | Path) -> tuple[list[dict[str, Any]], int]:
+    """The records of a ``metrics.jsonl`` (a run folder or the file) and the number of
+    malformed lines skipped (a torn last line after a kill, or a full disk)."""
+    path = Path(path)
+    path = path / "metrics.jsonl" if path.is_dir() else path
+    if not path.is_file():
+        return [], 0
+    records, bad = [], 0
+    for line in path.read_bytes().decode("utf-8", errors="replace").splitlines():
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except (ValueError, RecursionError):
+            record = None
+        if isinstance(record, dict) and isinstance(record.get("step", 0), int):
+            records.append(record)
+        else:
+            bad += 1
+    return records, bad
 
 
 def _non_finite(value: Any) -> bool:
@@ -158,6 +231,7 @@ class MetricsLog:
         self.enabled = enabled
         self._file = None
         self._tb = None
+        self._path, self._failed = run.metrics, False
         if not enabled:
             return
         if resume_step is not None:
@@ -175,14 +249,14 @@ class MetricsLog:
 
     @staticmethod
     def _truncate(path: Path, step: int) -> None:
+        """Keep the records up to ``step``; drop malformed (torn) lines with a warning."""
         if not path.is_file():
             return
-        kept = [
-            line
-            for line in path.read_text(encoding="utf-8").splitlines()
-            if line.strip() and json.loads(line).get("step", 0) <= step
-        ]
-        _write_text_atomic(path, "".join(f"{line}\n" for line in kept))
+        records, bad = read_metrics(path)
+        if bad:
+            logger.warning("%s: dropped %d malformed line(s) (a write cut short)", path, bad)
+        kept = [r for r in records if r.get("step", 0) <= step]
+        write_text(path, "".join(json.dumps(r) + "\n" for r in kept))
 
     def log(self, event: str, step: int, **values: Any) -> None:
         """Append ``{"event": event, "step": step, **values}``; numbers go to TensorBoard.
@@ -193,12 +267,28 @@ class MetricsLog:
             return
         strict = {k: None if _non_finite(v) else v for k, v in values.items()}  # valid JSON
         record = {"event": event, "step": step, "time": round(time.time(), 3), **strict}
-        self._file.write(json.dumps(record, default=str) + "\n")
-        self._file.flush()
+        self._append(json.dumps(record, default=str) + "\n")
         if self._tb is None:
             return
         for key, value in _finite_scalars(values).items():
             self._tb.add_scalar(f"{event}/{key}", value, step)
+
+    def _append(self, line: str) -> None:
+        """Append one line; a failed write (full disk) is logged once and training goes on.
+
+        After a failure the next line starts on a new line, so a torn record stays one
+        malformed line that readers skip.
+        """
+        try:
+            self._file.write(("\n" if self._failed else "") + line)
+            self._file.flush()
+        except OSError as exc:
+            if not self._failed:
+                logger.error("%s: cannot write (%s); metrics are lost until it can",
+                             self._path, reason(exc))  # fmt: skip
+            self._failed = True
+            return
+        self._failed = False
 
     def close(self) -> None:
         if self._file is not None:

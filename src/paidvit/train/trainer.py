@@ -24,6 +24,7 @@ from torch.nn.parallel import DistributedDataParallel
 from ..config import Config, config_to_dict
 from ..data.batch import PoseBatch
 from ..errors import UserError
+from ..files import OutputError
 from ..losses import PaidVitObjective
 from .checkpoint import TrainProgress, atomic_save, load_weights, make_checkpoint
 from .data_setup import TrainData
@@ -152,8 +153,8 @@ class Trainer:
         for path in (self.run.last, self.run.best) if best else (self.run.last,):
             try:
                 atomic_save(ckpt, path)
-            except OSError as exc:
-                logger.error("%s not written (%s); the previous file is intact", path, exc)
+            except OutputError as exc:
+                logger.error("%s; the previous file is intact, training goes on", exc)
                 self.log.log(
                     "checkpoint_failed", self.progress.step, path=str(path), error=str(exc)
                 )
