@@ -100,3 +100,29 @@ def test_a_foreign_folder_is_refused_and_left_alone(capsys, tmp_path, speedplus_
 
 def test_a_checkpoint_of_a_finished_run_still_loads(trained):
     assert load_checkpoint(trained)["progress"]["step"] == 6
+
+
+def test_a_failed_metrics_append_is_logged_once_and_the_next_line_starts_clean(tmp_path, caplog):
+    from paidvit.train.run_dir import MetricsLog, RunDir
+
+    log = MetricsLog(RunDir(tmp_path), enabled=True)
+    log.log("train", 1, loss=1.0)
+    real = log._file
+
+    class Full:
+        def write(self, text):
+            real.write(text[:7])  # a partial line reaches the disk, then ENOSPC
+            raise OSError(28, "No space left on device")
+
+        def flush(self):
+            real.flush()
+
+    log._file = Full()
+    log.log("train", 2, loss=2.0)
+    log.log("train", 3, loss=3.0)
+    log._file = real
+    log.log("train", 4, loss=4.0)
+    log.close()
+    records, bad = read_metrics(tmp_path)
+    assert [r["step"] for r in records] == [1, 4] and bad == 2  # two torn fragments
+    assert caplog.text.count("cannot write (no space left on device)") == 1
