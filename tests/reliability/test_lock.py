@@ -133,3 +133,18 @@ def test_only_rank_0_takes_the_lock(tmp_path, holder, monkeypatch):
     assert _prepare_run_dir(env, RunDir(tmp_path / "run"), resume=False) is None
     with pytest.raises(UserError, match=f"pid {holder.pid}"):
         _prepare_run_dir(DistEnv(), RunDir(tmp_path / "run"), resume=False)
+
+
+def test_a_folder_the_lock_created_is_removed_when_nothing_was_written(tmp_path):
+    from paidvit.files import Manifest
+
+    with FolderLock(tmp_path / "new"):
+        Manifest.claim(tmp_path / "new", "train")  # a command that then failed at its start
+    assert not (tmp_path / "new").exists()
+    with FolderLock(tmp_path / "used"):
+        (tmp_path / "used" / "config.yaml").write_text("x")
+    assert sorted(os.listdir(tmp_path / "used")) == ["config.yaml"]
+    (tmp_path / "mine").mkdir()
+    with FolderLock(tmp_path / "mine"):
+        pass
+    assert (tmp_path / "mine").is_dir(), "a folder it did not create stays"

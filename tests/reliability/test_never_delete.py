@@ -123,3 +123,22 @@ def test_demo_runs_one_at_a_time(tmp_path):
     with _claim_out(RunOptions(out=tmp_path / "demo"), "demo"):
         with pytest.raises(UserError, match="demo folder in use by pid"):
             _claim_out(RunOptions(out=tmp_path / "demo"), "demo")
+
+
+def test_an_older_demo_dataset_is_adopted_from_its_stamp(tmp_path):
+    """A demo dataset generated before manifests existed: its stamp names the counts, so
+    a new spec replaces exactly its files (and a user's file beside them survives)."""
+    from paidvit.demo.dataset import STAMP_NAME, _adopt_legacy
+    from paidvit.demo.recipes import DatasetSpec
+
+    spec = DatasetSpec(n_train=2, n_val=1, n_lightbox=1, n_sunlamp=1, size=(64, 40), seed=0)
+    root = tmp_path / "data"
+    assert main(["synth", str(root), *TINY]) == 0
+    (root / MANIFEST_NAME).unlink()  # as an older paidvit left it
+    (root / STAMP_NAME).write_text(json.dumps(spec.to_dict()))
+    (root / "lightbox" / "images" / "mine.jpg").write_bytes(b"x")
+    _adopt_legacy(root)
+    manifest = Manifest.read(root)
+    assert "synthetic/images/img000003.jpg" in manifest.files and STAMP_NAME in manifest.files
+    manifest.clear()
+    assert _tree(root) == ["lightbox/images/mine.jpg", MANIFEST_NAME]

@@ -11,7 +11,7 @@ from paidvit.cli import main
 from paidvit.files import MANIFEST_NAME
 from paidvit.train.checkpoint import load_checkpoint
 from paidvit.train.run_dir import read_metrics
-from tests.reliability.conftest import one_line_error
+from tests.reliability.conftest import fill, one_line_error
 from tests.train.conftest import train_args
 
 
@@ -126,3 +126,23 @@ def test_a_failed_metrics_append_is_logged_once_and_the_next_line_starts_clean(t
     records, bad = read_metrics(tmp_path)
     assert [r["step"] for r in records] == [1, 4] and bad == 2  # two torn fragments
     assert caplog.text.count("cannot write (no space left on device)") == 1
+
+
+def test_tensorboard_on_a_full_disk_stops_quietly_and_training_logs_go_on(tmpfs, caplog, capfd):
+    """TensorBoard's writer thread fails on a full disk and re-raises at the next
+    add_scalar: one line, no thread traceback, metrics.jsonl unaffected once space is back."""
+    from paidvit.train.run_dir import MetricsLog, RunDir
+
+    disk = tmpfs("64k")
+    log = MetricsLog(RunDir(disk), enabled=True)
+    log.log("train", 1, loss=1.0)
+    fill(disk)
+    for step in range(2, 400):  # TensorBoard's queue (10 events) makes its thread write
+        log.log("train", step, loss=float(step))
+    (disk / "filler").unlink()
+    log.log("train", 400, loss=4.0)
+    log.close()
+    assert (
+        "no more TensorBoard scalars" in caplog.text and "Traceback" not in capfd.readouterr().err
+    )
+    assert read_metrics(disk)[0][-1]["step"] == 400

@@ -30,6 +30,23 @@ def dataset_matches(root: Path, spec: DatasetSpec) -> bool:
         return False
 
 
+def _adopt_legacy(root: Path) -> None:
+    """A dataset an older paidvit's demo generated (its stamp, no synth manifest): record
+    the files that generation wrote, so that a new spec replaces them and nothing else."""
+    from ..synth.dataset import planned_files
+
+    if Manifest.read(root) is not None or not (root / STAMP_NAME).is_file():
+        return
+    try:
+        old = json.loads((root / STAMP_NAME).read_bytes())
+        counts = [int(old[k]) for k in ("n_train", "n_val", "n_lightbox", "n_sunlamp")]
+    except (ValueError, KeyError, TypeError, RecursionError):
+        return  # not our stamp after all: synth will refuse the folder
+    files, dirs = planned_files(*counts)
+    Manifest.claim(root, "synth", adopt=True).add([*files, STAMP_NAME], dirs=dirs)
+    logger.info("%s: recorded the files of the earlier demo dataset in its manifest", root)
+
+
 def ensure_dataset(root: str | Path, spec: DatasetSpec, *, workers: int, progress: bool) -> Path:
     """Generate ``spec`` into ``root`` unless it is already there; returns ``root``.
 
@@ -41,6 +58,7 @@ def ensure_dataset(root: str | Path, spec: DatasetSpec, *, workers: int, progres
     if dataset_matches(root, spec):
         logger.info("reusing the synthetic dataset in %s", root)
         return root
+    _adopt_legacy(root)
     (root / STAMP_NAME).unlink(missing_ok=True)
     summary = generate_dataset(
         root,

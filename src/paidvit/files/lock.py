@@ -10,7 +10,9 @@ host whose pid is gone, or an earlier run of the same SLURM job (a requeue keeps
 ``SLURM_JOB_ID``), is stale and taken over; any other holder refuses.
 
 Under torchrun only rank 0 takes the lock (its verdict is broadcast by the caller).
-Taking a lock also removes the temporary files a killed writer left in the folder.
+Taking a lock also removes the temporary files a killed writer left in the folder; a
+folder the lock created and that holds nothing but its manifest when the lock is released
+(a command that failed at its start) is removed again.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from .atomic import ensure_dir, pid_alive, reason, remove_temp_files
 logger = logging.getLogger(__name__)
 
 LOCK_NAME = "paidvit.lock"
+MANIFEST_NAME = "paidvit-manifest.json"
+"""See :mod:`paidvit.files.manifest`."""
 _NO_FLOCK = (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL)
 
 
@@ -68,6 +72,15 @@ def _pid_running(pid: object) -> bool:
     return isinstance(pid, int) and pid > 0 and pid_alive(pid)
 
 
+def _remove_if_unused(folder: Path) -> None:
+    """Remove a folder that holds nothing but a manifest (nothing was written in it)."""
+    with contextlib.suppress(OSError):
+        if set(os.listdir(folder)) <= {MANIFEST_NAME}:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(folder / MANIFEST_NAME)
+            os.rmdir(folder)
+
+
 def holder_is_stale(holder: dict[str, object]) -> bool:
     """Without ``flock``: whether a recorded holder can no longer be writing."""
     job = os.environ.get("SLURM_JOB_ID")
@@ -87,6 +100,7 @@ class FolderLock:
         self.folder, self.what = Path(folder), what
         self.path = self.folder / LOCK_NAME
         self._fd: int | None = None
+        self._created = False
 
     @property
     def held(self) -> bool:
@@ -96,6 +110,7 @@ class FolderLock:
         """Take the lock or raise :class:`UserError` naming the holder; idempotent."""
         if self._fd is not None:
             return self
+        self._created = not os.path.lexists(self.folder)
         ensure_dir(self.folder)
         for _ in range(20):  # retried only when the file changed under us
             fd = self._open()
@@ -166,6 +181,8 @@ class FolderLock:
         with contextlib.suppress(OSError):
             fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+        if self._created:
+            _remove_if_unused(self.folder)
 
     def __enter__(self) -> FolderLock:
         return self.acquire()

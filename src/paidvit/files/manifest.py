@@ -29,12 +29,11 @@ from pathlib import Path
 
 from ..errors import UserError
 from .atomic import TEMP_PATTERN, OutputError, ensure_dir, write_json
-from .lock import LOCK_NAME
+from .lock import LOCK_NAME, MANIFEST_NAME
 from .paths import escaping_name, read_json
 
 logger = logging.getLogger(__name__)
 
-MANIFEST_NAME = "paidvit-manifest.json"
 MANIFEST_VERSION = 1
 _INFRASTRUCTURE = (MANIFEST_NAME, LOCK_NAME)
 """Names a folder may hold and still count as empty (a lock taken before the claim)."""

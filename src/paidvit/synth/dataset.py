@@ -185,6 +185,13 @@ def _planned(tasks: list[_Task]) -> tuple[list[str], list[str]]:
     return files, dirs
 
 
+def planned_files(n_train: int, n_val: int, n_lightbox: int, n_sunlamp: int):
+    """``(files, folders)`` a generation of these counts writes, relative to OUT (what its
+    manifest records)."""
+    counts = dict(zip(SPLIT_DOMAINS, (n_train, n_val, n_lightbox, n_sunlamp), strict=True))
+    return _planned(_tasks(counts))
+
+
 def _prepare_out_dir(out: Path, overwrite: bool, tasks: list[_Task]) -> Manifest:
     """Claim OUT for this dataset; with ``overwrite`` first remove the files an earlier
     generation recorded in OUT's manifest, and nothing else. A folder synth did not

@@ -129,11 +129,13 @@ def _prepare_run_dir(env: DistEnv, run: RunDir, resume: bool) -> FolderLock | No
         try:
             lock = lock_run_dir(run)
             prepare_run_dir(run, resume)
-        except UserError as exc:
-            problem = str(exc)
+        except BaseException as exc:
             if lock is not None:
                 lock.release()
                 lock = None
+            if not isinstance(exc, UserError):
+                raise
+            problem = str(exc)
     problem = broadcast_object(env, problem)
     if problem:
         raise UserError(problem)

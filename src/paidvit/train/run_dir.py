@@ -16,12 +16,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
 import platform
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +32,15 @@ from typing import Any
 from .. import __version__
 from ..data.checks import SKIPPED_FILE
 from ..errors import UserError
-from ..files import FolderLock, Manifest, ensure_dir, remove_temp_files, write_json, write_text
+from ..files import (
+    FolderLock,
+    Manifest,
+    OutputError,
+    ensure_dir,
+    remove_temp_files,
+    write_json,
+    write_text,
+)
 from ..files.atomic import reason
 
 logger = logging.getLogger(__name__)
@@ -95,7 +105,8 @@ def lock_run_dir(run: RunDir) -> FolderLock:
 def claim_run_dir(run: RunDir) -> Manifest:
     """The run folder's manifest: a new or empty folder, one of ours, or a run folder of an
     older paidvit (it has ``run.json``); :class:`UserError` for any other folder."""
-    manifest = Manifest.claim(run.root, "train", adopt=run.run_json.is_file(), what="run folder")
+    ours = run.run_json.is_file() or run.last.is_file()  # a run folder of an older paidvit
+    manifest = Manifest.claim(run.root, "train", adopt=ours, what="run folder")
     manifest.add(RUN_FILES, RUN_PATTERNS, RUN_DIRS)
     return manifest
 
@@ -118,12 +129,11 @@ def prepare_run_dir(run: RunDir, resume: bool) -> None:
             f"{run.root}: holds a run with a checkpoint; continue it with --resume {run.root} "
             "or choose a new --out"
         )
-    restart = run.run_json.is_file()
-    manifest = claim_run_dir(run)
-    if restart:
+    if run.run_json.is_file():
         logger.warning("%s: restarting a run that never wrote a checkpoint", run.root)
-        manifest.clear()
-        manifest.add(RUN_FILES, RUN_PATTERNS, RUN_DIRS)
+    manifest = claim_run_dir(run)
+    manifest.clear()  # what an earlier attempt wrote (none in a new folder)
+    manifest.add(RUN_FILES, RUN_PATTERNS, RUN_DIRS)
 
 
 def clear_run_dir(run: RunDir) -> list[Path]:
@@ -150,7 +160,10 @@ def _read_run_info(run: RunDir) -> dict[str, Any]:
     except (ValueError, RecursionError) as exc:
         problem = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     kept = run.run_json.with_name("run.json.unreadable")
-    os.replace(run.run_json, kept)
+    try:
+        os.replace(run.run_json, kept)
+    except OSError as exc:
+        raise OutputError(kept, reason(exc), exc.errno) from None
     logger.warning("%s: unreadable (%s); kept as %s, a new run.json starts here",
                    run.run_json, problem, kept.name)  # fmt: skip
     return {"resumes": [], "previous_run_json": kept.name}
@@ -232,6 +245,7 @@ class MetricsLog:
         self._file = None
         self._tb = None
         self._path, self._failed = run.metrics, False
+        self._previous_hook = None
         if not enabled:
             return
         if resume_step is not None:
@@ -246,6 +260,8 @@ class MetricsLog:
             return
         purge = None if resume_step is None else resume_step + 1
         self._tb = SummaryWriter(str(run.tensorboard), purge_step=purge)
+        self._previous_hook = threading.excepthook
+        threading.excepthook = _quiet_event_writer
 
     @staticmethod
     def _truncate(path: Path, step: int) -> None:
@@ -270,8 +286,14 @@ class MetricsLog:
         self._append(json.dumps(record, default=str) + "\n")
         if self._tb is None:
             return
-        for key, value in _finite_scalars(values).items():
-            self._tb.add_scalar(f"{event}/{key}", value, step)
+        try:
+            for key, value in _finite_scalars(values).items():
+                self._tb.add_scalar(f"{event}/{key}", value, step)
+        except OSError as exc:  # TensorBoard's writer thread hit a full disk
+            where = self._path.parent / "tb"
+            logger.error("%s: cannot write (%s); no more TensorBoard scalars in this run "
+                         "(metrics.jsonl goes on)", where, reason(exc))  # fmt: skip
+            self._close_tb()
 
     def _append(self, line: str) -> None:
         """Append one line; a failed write (full disk) is logged once and training goes on.
@@ -290,10 +312,26 @@ class MetricsLog:
             return
         self._failed = False
 
+    def _close_tb(self) -> None:
+        tb, self._tb = self._tb, None
+        with contextlib.suppress(OSError):
+            tb.close()
+
     def close(self) -> None:
         if self._file is not None:
-            self._file.close()
+            with contextlib.suppress(OSError):  # a final flush on a full disk: logged before
+                self._file.close()
             self._file = None
         if self._tb is not None:
-            self._tb.close()
-            self._tb = None
+            self._close_tb()
+        if self._previous_hook is not None:
+            threading.excepthook, self._previous_hook = self._previous_hook, None
+
+
+def _quiet_event_writer(args: threading.ExceptHookArgs) -> None:
+    """``threading.excepthook`` while a :class:`MetricsLog` is open: TensorBoard's writer
+    thread failing on a full disk is reported by the log in one line (the exception comes
+    back at the next ``add_scalar``), not as a thread traceback."""
+    if type(args.thread).__name__ == "_AsyncWriterThread" and isinstance(args.exc_value, OSError):
+        return
+    threading.__excepthook__(args)
