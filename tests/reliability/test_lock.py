@@ -13,6 +13,7 @@ import textwrap
 
 import pytest
 
+from paidvit.cli import main
 from paidvit.errors import UserError
 from paidvit.files import FolderLock
 from paidvit.files.lock import LOCK_NAME
@@ -148,3 +149,30 @@ def test_a_folder_the_lock_created_is_removed_when_nothing_was_written(tmp_path)
     with FolderLock(tmp_path / "mine"):
         pass
     assert (tmp_path / "mine").is_dir(), "a folder it did not create stays"
+
+
+def test_two_real_trainings_of_one_run_folder(capsys, tmp_path, speedplus_mini):
+    """The issue's case end to end: a second `train --out SAME` and a `--resume` while the
+    first runs are refused naming it; after a SIGKILL of the first, --resume continues."""
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    first = subprocess.Popen(
+        [sys.executable, "-m", "paidvit", *train_args(speedplus_mini, run, "--set",
+                                                     "train.epochs=200")],
+        env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while not (run / "checkpoints" / "last.pt").exists():
+            assert first.poll() is None and time.monotonic() < deadline, "first run never started"
+            time.sleep(0.5)
+        one_line_error(capsys, train_args(speedplus_mini, run), f"pid {first.pid} on ")
+        one_line_error(capsys, ["train", "--resume", str(run)], f"pid {first.pid} on ")
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    assert (run / LOCK_NAME).exists()  # left by the killed run: stale, not blocking
+    assert main(["train", "--resume", str(run), "--set", "train.max_steps=1"]) == 0
+    assert not (run / LOCK_NAME).exists()

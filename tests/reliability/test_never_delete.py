@@ -142,3 +142,11 @@ def test_an_older_demo_dataset_is_adopted_from_its_stamp(tmp_path):
     assert "synthetic/images/img000003.jpg" in manifest.files and STAMP_NAME in manifest.files
     manifest.clear()
     assert _tree(root) == ["lightbox/images/mine.jpg", MANIFEST_NAME]
+
+
+@pytest.mark.parametrize("command", ["demo", "lab"])
+def test_demo_and_lab_refuse_a_foreign_out_in_one_line(capsys, tmp_path, command):
+    (tmp_path / "photo.jpg").write_bytes(b"x")
+    one_line_error(capsys, [command, "--smoke", "--out", str(tmp_path), "--no-progress"],
+                   f"not empty and was not written by `paidvit {command}`")  # fmt: skip
+    assert sorted(os.listdir(tmp_path)) == ["photo.jpg"]

@@ -196,7 +196,7 @@ def _claim_out(options: RunOptions, tool: str) -> FolderLock:
     lock = FolderLock(out, f"{tool} folder").acquire()
     try:
         legacy = set(os.listdir(out)) <= {*OUT_FILES, *OUT_DIRS, LOCK_NAME}
-        manifest = Manifest.claim(out, "demo", adopt=legacy, what=f"{tool} folder")
+        manifest = Manifest.claim(out, tool, adopt=legacy, what=f"{tool} folder")
         manifest.add(OUT_FILES, dirs=OUT_DIRS)
         if options.fresh:
             clear_run_dir(RunDir(out / "run"))
