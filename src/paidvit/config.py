@@ -291,7 +291,7 @@ def _read_yaml_chain(path: Path, seen: tuple[Path, ...] = ()) -> list[Layer]:
         raise UserError(f"{path}: _base_ cycle")
     if len(seen) >= MAX_BASE_DEPTH:
         raise UserError(f"{path}: _base_ chain longer than {MAX_BASE_DEPTH} files")
-    if not path.is_file():
+    if not path.exists():
         raise UserError(f"config file not found: {path}")
     data = load_yaml(path, "config file") or {}  # bounded alias expansion, regular file
     if not isinstance(data, dict):

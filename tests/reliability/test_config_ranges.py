@@ -257,7 +257,7 @@ def test_train_refuses_a_config_changed_after_loading(tmp_path):
         ("/etc/passwd", "is not a .yaml file"),
         ("/dev/zero", "is not a .yaml file"),
         ("missing.yaml", "not found"),
-        ("folder.yaml", "not found"),
+        ("folder.yaml", "is a folder, not a config file"),
     ],
 )
 def test_unsafe_base_values_are_refused(tmp_path, base, match):
