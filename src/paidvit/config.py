@@ -31,7 +31,7 @@ from .config_bounds import (
     ranged,
     text,
 )
-from .constants import DOMAINS, SPLIT_ALIASES
+from .constants import DOMAINS, MAX_TTA, SPLIT_ALIASES
 from .errors import UserError
 from .files.yaml_safe import load_yaml
 
@@ -250,6 +250,9 @@ class EvalConfig:
     domains: list[str] = each_of(lambda: ["validation", "lightbox", "sunlamp"], SPLIT_NAMES)
     batch_size: int = ranged(32, ge=1)
     use_ema: bool = True
+    tta: int = ranged(1, ge=1, le=MAX_TTA)
+    """K of the test-time rotation ensemble of ``evaluate``, ``submit`` and ``predict`` when
+    ``--tta`` is not given (1: none; docs/inference.md). Training validates without."""
 
 
 @dataclass

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from .cli_args import int_in
 from .config import config_to_yaml, load_config
+from .constants import MAX_TTA
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
@@ -16,6 +18,18 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="override a config value by its dotted key, e.g. --set train.epochs=3 (repeatable)",
+    )
+
+
+def add_tta_argument(parser: argparse.ArgumentParser) -> None:
+    """``--tta K``: the test-time rotation ensemble of pass 2 (docs/inference.md)."""
+    parser.add_argument(
+        "--tta",
+        type=int_in(1, MAX_TTA),
+        default=None,
+        metavar="K",
+        help="average the poses of K in-plane rotations of each crop, mapped back "
+        "(1: none; default: the checkpoint's eval.tta, 1)",
     )
 
 

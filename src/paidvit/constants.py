@@ -83,6 +83,10 @@ MAX_FIELD_TAN: float = 1.0
 to it before distortion when boxes are computed: beyond about 1.7 the SPEED+ distortion
 polynomial folds back and would put far-away points inside the image."""
 
+# --- Inference (choice), paidvit.inference --------------------------------------------
+MAX_TTA: int = 64
+"""Largest test-time rotation ensemble (``--tta K``, ``eval.tta``); K = 64 turns by 5.6°."""
+
 # --- Image statistics of the synthetic generator (choice), paidvit.synth --------------
 SATURATED_GREY_LEVEL: int = 250
 """A pixel at or above this grey level (of 255) counts as saturated (JPEG shifts 255 a bit)."""

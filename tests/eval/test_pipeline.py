@@ -202,3 +202,28 @@ def test_a_model_without_mask_head_has_only_oracle_boxes_unless_given_a_file(
     assert main(["submit", *argv, "--out", str(tmp_path / "s.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no mask head" in err[0] and "--boxes-file boxes.csv" in err[0]
+
+
+def test_tta_in_evaluate_and_submit(tiny_checkpoint, speedplus_mini, evaluation, tmp_path):
+    """``--tta 1`` is the default evaluation to the bit; ``--tta 4`` changes every box
+    source's poses, is recorded in metrics.json, and drives submit the same way."""
+    base = ["--checkpoint", str(tiny_checkpoint), "--data", str(speedplus_mini), "--no-progress"]
+    runs = {}
+    for k in (1, 4):
+        out = tmp_path / f"tta{k}"
+        assert main(["evaluate", *base, "--tta", str(k), "--no-report", "--out", str(out)]) == 0
+        runs[k] = out
+    default = (evaluation / "predictions.csv").read_bytes()
+    assert (runs[1] / "predictions.csv").read_bytes() == default
+    table = read_table(runs[4] / "metrics.json")
+    assert table["meta"]["tta"] == 4 and read_table(runs[1] / "metrics.json")["meta"]["tta"] == 1
+    plain = {(p.domain, p.box_source): p for p in read_predictions_csv(runs[1] / "predictions.csv")}
+    for p in read_predictions_csv(runs[4] / "predictions.csv"):
+        assert not np.allclose(p.q_pred, plain[p.domain, p.box_source].q_pred)
+    submission = tmp_path / "tta4.csv"
+    assert main(["submit", *base, "--tta", "4", "--out", str(submission)]) == 0
+    from_eval = tmp_path / "from_eval.csv"
+    assert main(["submit", "--predictions", str(runs[4] / "predictions.csv"), "--out",
+                 str(from_eval)]) == 0  # fmt: skip
+    assert submission.read_bytes() == from_eval.read_bytes()
+    assert main(["evaluate", *base, "--tta", "0", "--out", str(tmp_path / "bad")]) == 2

@@ -54,6 +54,14 @@ def test_one_image_with_a_box(tiny_ckpt, images, tmp_path, capsys):
     assert (overlay[..., 0] != overlay[..., 2]).sum() > 1000
 
 
+def test_tta_is_recorded_and_checked(tiny_ckpt, images, tmp_path, capsys):
+    argv = (images / "a.png", "--checkpoint", tiny_ckpt, "--bbox", "800,400,1150,700")
+    code, _, _ = _run(capsys, *argv, "--tta", 4, "--no-overlay", "--out", tmp_path / "four")
+    assert code == 0 and json.loads((tmp_path / "four" / "a.json").read_text())["tta"] == 4
+    code, _, err = _run(capsys, *argv, "--tta", 65, "--out", tmp_path / "bad")
+    assert code == 2 and "argument --tta: must be in 1..64, got 65" in err
+
+
 def _other_version(tiny_ckpt, tmp_path):
     ckpt = torch.load(tiny_ckpt, weights_only=True)
     ckpt.update(version=99, paidvit_version="9.0.0")

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..cli_args import MAX_WORKERS, int_in
-from ..config_cli import add_set_argument
+from ..config_cli import add_set_argument, add_tta_argument
 from ..files import check_output_dir, check_output_file
 
 if TYPE_CHECKING:
@@ -75,6 +75,7 @@ def _options(
         gradcam=not getattr(args, "no_gradcam", False),
         progress=not args.no_progress,
         boxes=boxes,
+        tta=getattr(args, "tta", None),
     )
 
 
@@ -115,6 +116,7 @@ def _label_free_predictions(args: argparse.Namespace) -> list:
     from ..data import open_speedplus
     from ..data.unlabelled import images_folder
     from ..errors import UserError
+    from ..inference.tta import check_tta
     from ..train import load_model_from_checkpoint
     from ..train.runtime import resolve_device
     from .evaluation import checkpoint_file
@@ -131,8 +133,9 @@ def _label_free_predictions(args: argparse.Namespace) -> list:
         checkpoint_file(args.checkpoint), use_ema=not args.raw_weights, device=device
     )
     source = args.boxes or ("file" if args.boxes_file else "mask")
+    tta = check_tta(cfg.eval.tta if args.tta is None else args.tta)
     settings = EvalSettings(device, args.batch_size or cfg.eval.batch_size,
-                            progress=not args.no_progress)  # fmt: skip
+                            progress=not args.no_progress, tta=tta)  # fmt: skip
     return predict_unlabelled(model, cfg, root, domains, settings, source, args.boxes_file)
 
 
@@ -244,6 +247,7 @@ def _ablate(args: argparse.Namespace) -> int:
 def _register_evaluate(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("evaluate", help="per-domain tables, predictions and HTML report")
     _add_model_options(p)
+    add_tta_argument(p)
     p.add_argument(
         "--domains",
         nargs="+",
@@ -270,6 +274,7 @@ def _register_submit_score(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--predictions", metavar="CSV", help="an evaluation's predictions.csv")
     _add_model_options(p, required=False)
+    add_tta_argument(p)
     _add_boxes_options(
         p,
         ("mask", "file"),

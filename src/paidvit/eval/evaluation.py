@@ -25,6 +25,7 @@ from ..config import Config
 from ..data import SpeedPlusRoot, open_speedplus
 from ..data.speedplus import canonical_split
 from ..errors import UserError
+from ..inference.tta import check_tta
 from ..models import PaidViT
 from .boxes import TRUTH, BoxSource, check_box_sources, default_box_sources, label_free_source
 from .predictions import DomainPredictions, check_poses, write_predictions_csv
@@ -53,6 +54,8 @@ class EvalOptions:
     """A boxes file (:mod:`paidvit.eval.boxes_file`) for the ``file`` source."""
     box_source: BoxSource | None = None
     """Any other box source: evaluated alone (wins over ``boxes``)."""
+    tta: int | None = None
+    """K of the test-time rotation ensemble (:mod:`paidvit.inference.tta`); None: ``eval.tta``."""
 
 
 @dataclass
@@ -122,7 +125,7 @@ def make_box_sources(
     return sources
 
 
-def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, device, seconds: float):
+def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, settings, seconds: float):
     return {
         "checkpoint": str(ckpt_path),
         "checkpoint_id": checkpoint_identity(ckpt_path),
@@ -134,7 +137,9 @@ def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, device, seconds:
         "nll": cfg.model.nll,
         "paidvit_version": extra.get("paidvit_version"),
         "git_sha": extra.get("git_sha"),
-        "device": str(device),
+        "device": str(settings.device),
+        "tta": settings.tta,
+        "adapted": extra.get("adapted"),
         "predict_seconds": round(seconds, 2),
     }
 
@@ -162,6 +167,7 @@ def evaluate_checkpoint(
         batch_size=options.batch_size or cfg.eval.batch_size,
         num_workers=cfg.data.num_workers if options.num_workers is None else options.num_workers,
         progress=options.progress,
+        tta=check_tta(cfg.eval.tta if options.tta is None else options.tta),
     )
     start = time.perf_counter()
     predictions = [predict_domain(model, cfg, root, d, settings, source)
@@ -171,7 +177,7 @@ def evaluate_checkpoint(
             check_poses(p)
         except UserError as exc:
             raise UserError(f"{ckpt_path}: the model's prediction is unusable: {exc}") from None
-    meta = _meta(ckpt_path, extra, cfg, data_root, device, time.perf_counter() - start)
+    meta = _meta(ckpt_path, extra, cfg, data_root, settings, time.perf_counter() - start)
     descriptions = {name: getattr(s, "description", name) for name, s in sources if s}
     table = results_table(predictions, meta, descriptions)
     out_dir = Path(out_dir)

@@ -36,6 +36,7 @@ from ..geometry import (
     project_points,
     speedplus_label_to_pose,
 )
+from ..inference.tta import RotationEnsemble
 from ..models import PaidViT, backbone_mean_std
 from .boxes import TRUTH, BoxSource
 from .predictions import DomainPredictions
@@ -61,6 +62,14 @@ def eval_dataset(model: PaidViT, cfg: Config, records: list[SampleRecord], root:
         rotation_target=model.rotation_target,
         depth_ref_m=model.depth_ref_m,
     )
+
+
+def rotation_ensemble(cfg: Config, k: int) -> RotationEnsemble | None:
+    """The K-member test-time rotation ensemble for ``cfg``'s normalisation (None for K = 1)."""
+    if k == 1:
+        return None
+    mean, std = backbone_mean_std(cfg.model.backbone)
+    return RotationEnsemble.for_normalisation(k, mean, std)
 
 
 def with_label_poses(pred: DomainPredictions, records: Sequence[SampleRecord]) -> DomainPredictions:
@@ -101,7 +110,8 @@ def predict_domain(
     batches = tqdm(loader, desc=f"{domain} ({TRUTH} boxes)", unit="batch",
                    disable=not settings.progress)  # fmt: skip
     entries = [r.entry for r in records]
-    pred = predict_split(model, batches, domain, entries, settings.device)
+    pred = predict_split(model, batches, domain, entries, settings.device,
+                         ensemble=rotation_ensemble(cfg, settings.tta))  # fmt: skip
     if pred is None:
         raise ValueError(f"{domain}: no images")
     return replace(with_label_poses(pred, records), box_source=TRUTH)

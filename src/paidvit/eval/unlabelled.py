@@ -33,12 +33,14 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class EvalSettings:
-    """How to run: device, batch size, data workers, progress bar."""
+    """How to run: device, batch size, data workers, progress bar, and K of the test-time
+    rotation ensemble of pass 2 (``tta``, :mod:`paidvit.inference.tta`; 1 = none)."""
 
     device: torch.device
     batch_size: int
     num_workers: int = 0
     progress: bool = True
+    tta: int = 1
 
 
 @dataclass
@@ -80,14 +82,15 @@ def _concat(parts: list[PosePredictions]) -> PosePredictions:
     )  # type: ignore[arg-type]  # fmt: skip
 
 
-def _predict_batch(model, cfg, camera, domain, records, box_source) -> PosePredictions:
+def _predict_batch(model, cfg, camera, domain, records, box_source, tta) -> PosePredictions:
     from ..inference import InputSpec, estimate_poses
     from ..inference.images import read_image
 
     grays = [read_image(r.image_path) for r in records]  # (H, W) float32 in [0, 1]
     boxes = box_source.boxes(records, grays).to(torch.float64)  # (B, 4)
     est = estimate_poses(model, grays, boxes, camera.K[None], camera.dist[None],
-                         InputSpec.from_model_config(cfg.model), pad=cfg.data.pad)  # fmt: skip
+                         InputSpec.from_model_config(cfg.model), pad=cfg.data.pad,
+                         tta=tta)  # fmt: skip
     return PosePredictions(
         domain=domain, filenames=[r.filename for r in records], box_source=box_source.name,
         boxes=est.boxes.numpy(), crops=est.crops.numpy(), pose=est.pose.numpy(),
@@ -115,7 +118,9 @@ def predict_poses(
         for start in tqdm(starts, desc=f"{domain} ({box_source.name} boxes)", unit="batch",
                           disable=not settings.progress):  # fmt: skip
             chunk = records[start : start + settings.batch_size]
-            parts.append(_predict_batch(model, cfg, camera, domain, chunk, box_source))
+            parts.append(
+                _predict_batch(model, cfg, camera, domain, chunk, box_source, settings.tta)
+            )
     finally:
         model.train(was_training)
     if not parts:

@@ -41,12 +41,13 @@ from .rotations import (
     quat_to_rotmat,
     ray_rotation,
     rot6d_to_rotmat,
+    rotmat_chordal_mean,
     rotmat_to_quat,
     rotmat_to_rot6d,
     rotz,
     skew_matrix,
 )
-from .se2 import se2_image_affine, se2_rotate_pose
+from .se2 import se2_image_affine, se2_rotate_crop, se2_rotate_pose
 
 __all__ = [
     "UNDISTORT_ITERATIONS",
@@ -76,11 +77,13 @@ __all__ = [
     "recover_translation",
     "resize_affine",
     "rot6d_to_rotmat",
+    "rotmat_chordal_mean",
     "rotmat_to_quat",
     "rotmat_to_rot6d",
     "rotz",
     "scale_intrinsics",
     "se2_image_affine",
+    "se2_rotate_crop",
     "se2_rotate_pose",
     "skew_matrix",
     "speedplus_label_to_pose",

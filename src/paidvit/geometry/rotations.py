@@ -178,6 +178,23 @@ def ray_rotation(direction: Tensor) -> Tensor:
     return eye + V + (V @ V) / (1 + c)[..., None, None]
 
 
+def rotmat_chordal_mean(R: Tensor) -> Tensor:
+    """Chordal L2 mean ``(..., 3, 3)`` of the rotations ``R (..., N, 3, 3)``.
+
+    The rotation nearest (in the Frobenius norm) to their arithmetic mean ``M``, which is
+    the minimiser of ``Σ_i ‖Q − R_i‖²_F`` over rotations ``Q``: with the SVD
+    ``M = U S Vᵀ``, ``Q = U diag(1, 1, det(U Vᵀ)) Vᵀ`` (the determinant correction keeps
+    ``Q`` a rotation when ``U Vᵀ`` is a reflection). An averaging step, not a decoding
+    of network outputs, so the SVD is fine here. Unique when ``M`` has rank ≥ 2 (the
+    rotations are not spread evenly around a full circle).
+    """
+    M = R.mean(dim=-3)
+    U, _, Vh = torch.linalg.svd(M)
+    det = torch.linalg.det(U @ Vh)
+    one = torch.ones_like(det)
+    return U @ torch.diag_embed(torch.stack((one, one, det), dim=-1)) @ Vh
+
+
 def camera_to_apparent(R_cam_obj: Tensor, t_cam_obj: Tensor) -> Tensor:
     """Apparent (allocentric) rotation ``R_ray(t)ᵀ R_cam_obj`` ``(..., 3, 3)`` (conventions §5)."""
     return ray_rotation(t_cam_obj).transpose(-1, -2) @ R_cam_obj

@@ -8,8 +8,10 @@ terms when fx = fy, and off by well under a pixel for SPEED+'s tiny tangential t
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
+from .crops import apply_affine
 from .rotations import rotz
 
 
@@ -29,3 +31,18 @@ def se2_image_affine(K: Tensor, theta_rad: Tensor) -> Tensor:
     """
     M = K @ rotz(theta_rad) @ K.inverse()
     return M[..., :2, :]
+
+
+def se2_rotate_crop(K: Tensor, crop: Tensor, theta_rad: Tensor) -> Tensor:
+    """The crop ``(..., 3)`` of the view rolled by ``theta_rad`` ``(...)`` that holds the
+    pixels of ``crop`` ``(..., 3)`` turned by θ about the crop's centre.
+
+    Turning a crop's pixels about its centre ``c`` maps full-image pixels by
+    ``u ↦ c + M (u − c)``, which is the roll ``A = se2_image_affine(K, θ)``
+    (``u ↦ pp + M (u − pp)``) followed by the translation ``(I − M)(c − pp)``. The
+    translation carries the rolled crop centre ``A(c)`` back onto ``c``, so the turned
+    crop is the rolled view's crop ``(A(c), s)`` with the same side ``s``
+    (docs/inference.md, *Test-time rotation ensembles*). ``K`` ``(..., 3, 3)``.
+    """
+    centre = apply_affine(se2_image_affine(K, theta_rad), crop[..., :2])
+    return torch.cat((centre, crop[..., 2:]), dim=-1)

@@ -8,6 +8,7 @@
 * Image handling — :func:`read_image` (8/16-bit, grey/RGB files), :func:`to_gray_float`,
   :func:`make_inputs` (crop warp + normalisation), :class:`InputSpec`.
 * :func:`draw_pose_overlay` — the projected Tango wireframe and axes on the image.
+* :class:`RotationEnsemble` — test-time rotation ensembles (``tta=K``, :mod:`.tta`).
 
 Names are imported lazily, so ``paidvit --help`` does not pay for torch.
 """
@@ -43,6 +44,9 @@ _EXPORTS: dict[str, str] = {
     "resolve_camera": "predictor",
     "validate_box": "predictor",
     "StageTimer": "timing",
+    "RotationEnsemble": "tta",
+    "check_tta": "tta",
+    "tta_angles": "tta",
 }
 __all__ = sorted(_EXPORTS)
 
@@ -69,6 +73,7 @@ if TYPE_CHECKING:  # static names for IDEs and type checkers
         validate_box,
     )
     from .timing import StageTimer
+    from .tta import RotationEnsemble, check_tta, tta_angles
 
 
 __getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -11,6 +11,7 @@ import argparse
 import time
 from pathlib import Path
 
+from ..config_cli import add_tta_argument
 from ..errors import UserError
 from ..files import check_output_dir, ensure_dir, write_image, write_json
 
@@ -55,7 +56,9 @@ def _predict(args: argparse.Namespace) -> int:
     camera = read_camera(args.camera) if args.camera is not None else None
     out = ensure_dir(check_output_dir(args.out))
     device = resolve_device(args.device)
-    predictor = Predictor.from_checkpoint(args.checkpoint, device, use_ema=not args.raw_weights)
+    predictor = Predictor.from_checkpoint(
+        args.checkpoint, device, use_ema=not args.raw_weights, tta=args.tta
+    )
     if args.mask_threshold is not None:
         predictor.mask_threshold = args.mask_threshold
     for image, stem in tqdm(
@@ -122,4 +125,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="mask probability threshold of the localisation pass (0.5)",
     )
     parser.add_argument("--no-overlay", action="store_true", help="skip the overlay PNGs")
+    add_tta_argument(parser)
     parser.set_defaults(func=_predict)

@@ -31,6 +31,7 @@ from ..geometry import crop_from_box, rotmat_to_quat
 from .images import InputSpec, make_inputs, read_image, to_gray_float
 from .localization import MASK_THRESHOLD, localize
 from .timing import StageTimer
+from .tta import RotationEnsemble, check_tta
 
 SIGMA_FD_STEP = 1e-5
 """Central-difference step in U for the propagation of σ to ``t_cam_obj``."""
@@ -55,6 +56,7 @@ class PoseResult:
         sigma_t_cam_obj_m: ``(3,)`` first-order σ of ``t_cam_obj`` in metres propagated
             from the σ of ``(Ux, Uy, Uz)`` through the recovery, or None.
         image_size: (W, H) pixels. timings_ms: stage name → milliseconds.
+        tta: K of the rotation ensemble the pose comes from (1: none).
     """
 
     q_wxyz: np.ndarray
@@ -67,6 +69,7 @@ class PoseResult:
     sigma_t_cam_obj_m: np.ndarray | None
     image_size: tuple[int, int]
     timings_ms: dict[str, float] = field(default_factory=dict)
+    tta: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready plain values (lists and floats)."""
@@ -81,6 +84,7 @@ class PoseResult:
             "box_source": self.box_source,
             "crop": self.crop.tolist(),
             "image_size": list(self.image_size),
+            "tta": self.tta,
             "timings_ms": self.timings_ms,
         }
 
@@ -167,6 +171,7 @@ def estimate_poses(
     *,
     pad: float = 1.2,
     timer: StageTimer | None = None,
+    tta: int = 1,
 ) -> PoseEstimates:
     """Pass 2 for a batch: poses of the targets in B grey images ``(H, W)`` from their boxes.
 
@@ -175,27 +180,31 @@ def estimate_poses(
         boxes: ``(B, 4)`` full-image pixels; the crops are ``crop_from_box(boxes, pad)``.
         K: ``(B or 1, 3, 3)``; dist: ``(B or 1, 5)`` or None — the images' camera.
         timer: optional; records ``pass2`` (crop + forward) and ``recovery``.
+        tta: K of the rotation ensemble (:mod:`paidvit.inference.tta`): the K turned
+            crops of every image go through one forward; 1 is the plain path.
     """
     timer = timer or StageTimer(next(model.parameters()).device)
     boxes = boxes.detach().to("cpu", torch.float64)
     crops = crop_from_box(boxes, pad)  # (B, 3)
+    ensemble = None if tta == 1 else RotationEnsemble.for_normalisation(tta, spec.mean, spec.std)
     with timer("pass2"):
         x = make_inputs(images, crops, spec).to(next(model.parameters()).device)
-        out = model(x, with_mask=False, with_aux=False)
+        out = model(x if ensemble is None else ensemble.inputs(x), with_mask=False, with_aux=False)
     with timer("recovery"):
-        pose = out.pose.detach().to("cpu", torch.float64)  # (B, 9)
-        B = pose.shape[0]
+        pose = out.pose.detach().to("cpu", torch.float64)  # (B, 9) or (B·K, 9)
+        logvar = out.pose_logvar
+        logvar = None if logvar is None else logvar.detach().to("cpu", torch.float64)
+        B = crops.shape[0]
         K64 = K.to(torch.float64).expand(B, 3, 3)
         dist64 = None if dist is None else dist.to(torch.float64).expand(B, 5)
-        R, t = model.recover(pose, K64, dist64, crops)
-    logvar = out.pose_logvar
+        if ensemble is None:
+            R, t = model.recover(pose, K64, dist64, crops)
+        else:
+            combined = ensemble.combine(model, pose, logvar, K64, dist64, crops)
+            R, t, pose, logvar = (combined.R_cam_obj, combined.t_cam_obj, combined.pose,
+                                  combined.pose_logvar)  # fmt: skip
     return PoseEstimates(
-        R_cam_obj=R,
-        t_cam_obj=t,
-        pose=pose,
-        pose_logvar=None if logvar is None else logvar.detach().to("cpu", torch.float64),
-        boxes=boxes,
-        crops=crops,
+        R_cam_obj=R, t_cam_obj=t, pose=pose, pose_logvar=logvar, boxes=boxes, crops=crops
     )
 
 
@@ -207,6 +216,8 @@ class Predictor:
         spec: its input size and normalisation (:meth:`InputSpec.from_model_config`).
         pad: crop side / box side of pass 2 (the config's ``data.pad``, 1.2).
         mask_threshold: probability threshold of the pass-1 mask.
+        tta: K of the test-time rotation ensemble of pass 2 (:mod:`paidvit.inference.tta`;
+            1 = none, the default).
     """
 
     def __init__(
@@ -216,18 +227,27 @@ class Predictor:
         *,
         pad: float = 1.2,
         mask_threshold: float = MASK_THRESHOLD,
+        tta: int = 1,
     ) -> None:
         self.model = model.eval()
         self.spec = spec
         self.pad = pad
         self.mask_threshold = mask_threshold
+        self.tta = check_tta(tta, "tta")
         self.device = next(model.parameters()).device
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | Path, device: str | torch.device = "cpu", *, use_ema: bool = True
+        cls,
+        path: str | Path,
+        device: str | torch.device = "cpu",
+        *,
+        use_ema: bool = True,
+        tta: int | None = None,
     ) -> Predictor:
         """Load a training checkpoint (EMA weights by default) onto ``device``.
+
+        ``tta``: K of the rotation ensemble (default: the checkpoint's ``eval.tta``, 1).
 
         Raises:
             UserError: for a missing file, a non-paidvit file or an incompatible version.
@@ -235,7 +255,8 @@ class Predictor:
         from ..train.checkpoint import load_model_from_checkpoint
 
         model, cfg, _ = load_model_from_checkpoint(path, use_ema=use_ema, device=device)
-        return cls(model, InputSpec.from_model_config(cfg.model), pad=cfg.data.pad)
+        k = cfg.eval.tta if tta is None else tta
+        return cls(model, InputSpec.from_model_config(cfg.model), pad=cfg.data.pad, tta=k)
 
     @torch.no_grad()
     def predict(
@@ -277,9 +298,8 @@ class Predictor:
         else:
             box, box_source = validate_box(bbox, size, source), "user"
         K, dist = cam.K[None], cam.dist[None]  # (1, 3, 3), (1, 5)
-        est = estimate_poses(
-            self.model, [gray], box[None], K, dist, self.spec, pad=self.pad, timer=timer
-        )
+        est = estimate_poses(self.model, [gray], box[None], K, dist, self.spec, pad=self.pad,
+                             timer=timer, tta=self.tta)  # fmt: skip
         with timer("recovery"):
             result = self._result(est, K, dist, box_source, size)
         result.timings_ms = {**timer.ms, "total": timer.total_ms}
@@ -304,6 +324,7 @@ class Predictor:
             sigma=sigma,
             sigma_t_cam_obj_m=sigma_t,
             image_size=size,
+            tta=self.tta,
         )
 
     def _translation_sigma(

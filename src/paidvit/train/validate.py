@@ -20,6 +20,7 @@ from torch import nn
 from ..data.batch import PoseBatch
 from ..eval.predictions import DomainPredictions, concat_predictions, official_thresholds
 from ..geometry import rotmat_to_quat
+from ..inference.tta import RotationEnsemble
 from .distributed import DistEnv, all_gather_objects
 from .runtime import autocast, preserved_rng_state
 
@@ -35,17 +36,31 @@ def predict_batch(
     domain: str,
     entries: np.ndarray,
     amp_dtype: torch.dtype | None = None,
+    ensemble: RotationEnsemble | None = None,
 ) -> DomainPredictions:
     """Poses of one batch's plain view (model in eval mode; recovery in float64).
 
     ``entries`` ``(B,)``: the label-file entry of each sample (for the predictions file).
+    ``ensemble``: a test-time rotation ensemble (:mod:`paidvit.inference.tta`) or None.
     """
     view = batch.plain
     device = view.image.device
+    x = view.image if ensemble is None else ensemble.inputs(view.image)
     with autocast(device, amp_dtype):
-        out = model(view.image, with_mask=False, with_aux=False)
-    pose = out.pose.to(torch.float64)  # (B, 9)
-    R, t = model.recover(pose, view.K.double(), view.dist.double(), view.crop.double())
+        out = model(x, with_mask=False, with_aux=False)
+    pose = out.pose.to(torch.float64)  # (B, 9) or (B·K, 9)
+    logvar = None if out.pose_logvar is None else out.pose_logvar.to(torch.float64)
+    K, dist, crops = view.K.double(), view.dist.double(), view.crop.double()
+    if ensemble is None:
+        R, t = model.recover(pose, K, dist, crops)
+    else:
+        combined = ensemble.combine(model, pose, logvar, K, dist, crops)
+        R, t, pose, logvar = (
+            combined.R_cam_obj,
+            combined.t_cam_obj,
+            combined.pose,
+            combined.pose_logvar,
+        )
     target = torch.cat((view.U, view.r6d), dim=-1).double()  # (B, 9)
     return DomainPredictions(
         domain=domain,
@@ -56,7 +71,7 @@ def predict_batch(
         q_gt=_to_numpy(rotmat_to_quat(view.R_cam_obj.double())),
         t_gt=_to_numpy(view.t_cam_obj),
         residual=_to_numpy(pose - target),
-        logvar=None if out.pose_logvar is None else _to_numpy(out.pose_logvar),
+        logvar=None if logvar is None else _to_numpy(logvar),
     )
 
 
@@ -67,6 +82,7 @@ def predict_split(
     entry_of_index: list[int] | np.ndarray,
     device: torch.device,
     amp_dtype: torch.dtype | None = None,
+    ensemble: RotationEnsemble | None = None,
 ) -> DomainPredictions | None:
     """Predictions for every batch of ``batches`` (e.g. a test-mode loader of ``domain``).
 
@@ -74,6 +90,7 @@ def predict_split(
         model: a PAID-ViT (unwrapped); it is put in eval mode and restored afterwards.
         entry_of_index: dataset index → label-file entry.
         device: where the batches go; amp_dtype: autocast dtype or None (fp32).
+        ensemble: a test-time rotation ensemble or None (the plain path).
 
     Returns:
         the predictions in loader order (None for an empty loader). Global RNG states
@@ -88,7 +105,9 @@ def predict_split(
             for batch in batches:
                 batch = batch.to(device, non_blocking=True)
                 index = batch.index.cpu().numpy()
-                parts.append(predict_batch(model, batch, domain, entry_of_index[index], amp_dtype))
+                parts.append(
+                    predict_batch(model, batch, domain, entry_of_index[index], amp_dtype, ensemble)
+                )
     finally:
         model.train(was_training)
     return concat_predictions(parts) if parts else None
