@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "paidvit.synth.cli",
     "paidvit.train.cli",
     "paidvit.eval.cli",
+    "paidvit.adapt.cli",
     "paidvit.inference.cli",
     "paidvit.export.cli",
     "paidvit.demo.cli",

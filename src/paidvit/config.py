@@ -30,8 +30,9 @@ from .config_bounds import (
     order_problems,
     ranged,
     text,
+    texts,
 )
-from .constants import DOMAINS, MAX_TTA, SPLIT_ALIASES
+from .constants import DOMAINS, HIL_DOMAINS, MAX_TTA, SPLIT_ALIASES
 from .errors import UserError
 from .files.yaml_safe import load_yaml
 
@@ -197,6 +198,9 @@ class LossConfig:
     orth: float = ranged(1.0, ge=0.0)
     ppc: float = ranged(1.0, ge=0.0)
     se2: float = ranged(1.0, ge=0.0)
+    entropy: float = ranged(0.0, ge=0.0)
+    """L_ent, the mask head's per-pixel binary entropy on the plain view: label-free, off in
+    training; ``paidvit adapt`` weighs it with ``adapt.entropy``."""
     trans_beta_m: float = ranged(0.05, ge=0.0)
     """Smooth-L1 transition of L_trans, metres."""
     mid_beta: float = ranged(0.05, ge=0.0)
@@ -255,6 +259,41 @@ class EvalConfig:
     ``--tta`` is not given (1: none; docs/inference.md). Training validates without."""
 
 
+ADAPT_PARAMS: tuple[str, ...] = ("backbone.*norm*", "pose_head.*norm*", "mask_head.block?.1.*")
+"""The default adapted parameters: the affine weights and biases of every normalisation
+layer of the backbone (LayerNorm; the GroupNorm of a hybrid stem), the pose head
+(LayerNorm) and the mask head (GroupNorm)."""
+
+
+@dataclass
+class AdaptConfig:
+    """``paidvit adapt``: label-free refinement on a target domain (docs/adaptation.md).
+
+    Minimises ``entropy · L_ent + ppc · L_ppc + se2 · L_se2`` on crops of the domain's
+    unlabelled images over the parameters whose names match one of ``params``
+    (fnmatch patterns); everything else stays as in the base checkpoint.
+    """
+
+    checkpoint: str | None = text(None)
+    """The base checkpoint (``--checkpoint``)."""
+    domain: str = choice("lightbox", HIL_DOMAINS)
+    boxes_file: str | None = text(None)
+    """A boxes file for the crops (``--boxes-file``); None: the base model's own boxes."""
+    images: int | None = ranged(None, ge=1)
+    """How many of the domain's images (a seeded random subset); None: all."""
+    steps: int = ranged(1000, ge=1)
+    batch_size: int = ranged(4, ge=1)
+    save_every: int = ranged(50, ge=1)
+    """Steps between the run's ``last.pt`` checkpoints (and at the end)."""
+    lr: float = ranged(1e-4, gt=0.0)
+    """AdamW's learning rate itself (constant; not scaled with the batch)."""
+    seed: int = ranged(0, ge=0, le=2**31 - 1)
+    entropy: float = ranged(1.0, ge=0.0)
+    ppc: float = ranged(1.0, ge=0.0)
+    se2: float = ranged(1.0, ge=0.0)
+    params: list[str] = texts(lambda: list(ADAPT_PARAMS), "parameter name pattern")
+
+
 @dataclass
 class Config:
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -263,6 +302,7 @@ class Config:
     loss: LossConfig = field(default_factory=LossConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    adapt: AdaptConfig = field(default_factory=AdaptConfig)
 
 
 # --- loading ------------------------------------------------------------------------
@@ -344,6 +384,8 @@ def validate_config(
         raise UserError(f"{_source_of(key, layers, default_source)}: config key '{key}' {problem}")
     needs = (
         (cfg.loss.mask > 0 and not cfg.model.mask_head, "loss.mask", "model.mask_head: true"),
+        (cfg.loss.entropy > 0 and not cfg.model.mask_head, "loss.entropy",
+         "model.mask_head: true"),
         (cfg.loss.illum > 0 and not (cfg.model.illum_head and cfg.model.idtd), "loss.illum",
          "model.illum_head and model.idtd"),
         (cfg.loss.orth > 0 and not cfg.model.idtd, "loss.orth", "model.idtd: true"),
@@ -407,11 +449,14 @@ def config_to_dict(cfg: Config) -> dict[str, Any]:
     return OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)  # type: ignore[return-value]
 
 
-def config_from_dict(data: dict[str, Any], source: str = "stored config") -> Config:
-    """Inverse of :func:`config_to_dict` (validated like a file; ``source`` names it)."""
+def config_from_dict(
+    data: dict[str, Any], source: str = "stored config", overrides: Sequence[str] = ()
+) -> Config:
+    """Inverse of :func:`config_to_dict` (validated like a file; ``source`` names it),
+    with ``key=value`` overrides on top."""
     if not isinstance(data, dict):
         raise UserError(f"{source}: the config must be a mapping")
-    return _build([(source, data)], source)
+    return _build([(source, data), *map(_override_layer, overrides)], source)
 
 
 def flatten_tree(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -7,6 +7,7 @@ A schema field carries its range in its dataclass metadata, through the helpers 
     precision: str = choice("auto", ("auto", "fp32", "bf16"))
     domains: list[str] = each_of(lambda: ["validation"], DOMAIN_NAMES)
     root: str | None = text(None)
+    params: list[str] = texts(lambda: ["backbone.*norm*"], "name pattern")
 
 Every float must be finite (no NaN, no ±inf) on top of its interval; ``None`` is valid
 exactly where the type says ``| None``. A field holding a nested dataclass may narrow the
@@ -84,18 +85,25 @@ class Choice:
 
 @dataclass(frozen=True)
 class Text:
-    """A non-empty string without NUL bytes (a path, a model name), matching ``pattern``."""
+    """A non-empty string without NUL bytes (a path, a model name), matching ``pattern``;
+    with ``each``, a non-empty list of such strings."""
 
     pattern: str | None = None
     hint: str = "a non-empty string"
+    each: bool = False
 
-    def contains(self, value: Any) -> bool:
+    def _one(self, value: Any) -> bool:
         if not isinstance(value, str) or not value or "\0" in value:
             return False
         return self.pattern is None or re.fullmatch(self.pattern, value) is not None
 
+    def contains(self, value: Any) -> bool:
+        if self.each:
+            return isinstance(value, list) and bool(value) and all(map(self._one, value))
+        return self._one(value)
+
     def describe(self) -> str:
-        return self.hint
+        return f"a non-empty list of {self.hint}s" if self.each else self.hint
 
 
 Range = Interval | Choice | Text
@@ -139,6 +147,11 @@ def text(default: str | None, pattern: str | None = None, hint: str | None = Non
     """A free string field (path, name), optionally matching the regular expression."""
     rng = Text(pattern, hint or ("a non-empty string" if pattern is None else pattern))
     return field(default=default, metadata={RANGE: rng})
+
+
+def texts(factory: Callable[[], list[str]], hint: str = "non-empty string") -> Any:
+    """A non-empty list-of-strings field (e.g. name patterns)."""
+    return field(default_factory=factory, metadata={RANGE: Text(None, hint, each=True)})
 
 
 def inner(factory: Callable[[], Any], **ranges: Range) -> Any:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..adapt.record import adapted_summary
 from ..config import Config
 from ..data import SpeedPlusRoot, open_speedplus
 from ..data.speedplus import canonical_split
@@ -139,7 +140,7 @@ def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, settings, second
         "git_sha": extra.get("git_sha"),
         "device": str(settings.device),
         "tta": settings.tta,
-        "adapted": extra.get("adapted"),
+        "adapted": adapted_summary(extra.get("adapted")),
         "predict_seconds": round(seconds, 2),
     }
 

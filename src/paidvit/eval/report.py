@@ -136,6 +136,16 @@ def _case_blocks(cases: Sequence[Case], fig_dir: Path, progress: bool) -> list[s
     return blocks
 
 
+def _adapted_note(meta: Mapping[str, Any]) -> list[str]:
+    """A line on top saying that the checkpoint is adapted, and from what (else nothing)."""
+    from ..adapt.record import describe_adapted
+
+    summary = meta.get("adapted")
+    if not summary:
+        return []
+    return [f'<p class="adapted"><strong>{html.escape(describe_adapted(summary))}</strong></p>']
+
+
 def build_report(
     out_dir: str | Path,
     table: Mapping[str, Any],
@@ -154,6 +164,7 @@ def build_report(
     (headline, on_off) = table_cells(table)
     body = [
         "<h1>paidvit evaluation report</h1>",
+        *_adapted_note(meta),
         _html_table(
             ["key", "value"],
             [[str(k), str(v)] for k, v in meta.items() if k not in HIDDEN_META],

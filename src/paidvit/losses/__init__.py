@@ -4,9 +4,10 @@ Public API::
 
     objective = PaidVitObjective(cfg.loss, cfg.model)
     loss = objective(model, batch)      # LossOutput(total, terms, output)
-    loss.total.backward(); log(loss.terms)   # terms: rot, trans, mid, mask, illum, orth, ppc, se2
+    loss.total.backward(); log(loss.terms)   # rot, trans, mid, mask, illum, orth, ppc, se2, entropy
 """
 
+from .entropy import mask_entropy
 from .illum import illum_loss
 from .keypoints import keypoint_disagreement, project_keypoints
 from .mask import mask_loss
@@ -24,6 +25,7 @@ __all__ = [
     "PaidVitObjective",
     "illum_loss",
     "keypoint_disagreement",
+    "mask_entropy",
     "mask_loss",
     "mid_nll_loss",
     "mid_smooth_l1_loss",

@@ -5,8 +5,9 @@ carries, recovers the poses with :func:`paidvit.models.output_to_pose` and retur
 weighted total and every term by name. A term with weight 0 is not computed.
 
 * plain view (full augmentation, every sample): L_rot, L_trans, L_mid (Smooth-L1, or
-  NLL when the model predicts log-variances), L_mask, L_illum, L_orth; it is also the
-  student of L_ppc on its first ⌈f·B⌉ samples (f = ``consistency_fraction``);
+  NLL when the model predicts log-variances), L_mask, L_illum, L_orth, and the label-free
+  L_ent (mask entropy, off in training); it is also the student of L_ppc on its first
+  ⌈f·B⌉ samples (f = ``consistency_fraction``);
 * weak view (first ⌈f·B⌉ samples): the L_ppc teacher, run without gradient;
 * rotated view (full augmentation, first ⌈f·B⌉ samples): L_se2 against the plain view,
   detached.
@@ -17,7 +18,8 @@ samples; the mask and auxiliary heads run on the plain view only); the weak teac
 runs first in its own forward under ``torch.no_grad()``, which costs about a third of a
 forward-and-backward. L_ppc and L_se2 are computed when the batch carries their view
 (training batches of G3); an evaluation batch with only the plain view gives the other
-terms.
+terms. L_ent, L_ppc and L_se2 read no label: with every other weight 0 the objective
+runs on unlabelled views (``paidvit adapt``).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from torch import Tensor, nn
 from ..config import LossConfig, ModelConfig
 from ..data.batch import PoseBatch, PoseView
 from ..models import PaidVitOutput, output_to_pose
+from .entropy import mask_entropy
 from .illum import illum_loss
 from .mask import mask_loss
 from .mid import mid_nll_loss, mid_smooth_l1_loss
@@ -40,7 +43,9 @@ from .rotation import rotation_loss
 from .se2 import se2_loss
 from .translation import translation_loss
 
-TERM_NAMES: tuple[str, ...] = ("rot", "trans", "mid", "mask", "illum", "orth", "ppc", "se2")
+TERM_NAMES: tuple[str, ...] = (
+    "rot", "trans", "mid", "mask", "illum", "orth", "ppc", "se2", "entropy",
+)  # fmt: skip
 """Names of the terms, as in :class:`paidvit.config.LossConfig` and in the logs."""
 
 
@@ -106,7 +111,7 @@ class PaidVitObjective:
         images = [plain.image] + ([rotated.image[:k]] if rotated is not None else [])
         out_all: PaidVitOutput = model(
             torch.cat(images) if len(images) > 1 else plain.image,
-            with_mask=self._on("mask"),
+            with_mask=self._on("mask") or self._on("entropy"),
             with_aux=self._on("illum") or self._on("orth"),
             aux_count=B,
         )
@@ -128,7 +133,7 @@ class PaidVitObjective:
     def _plain_terms(
         self, out: PaidVitOutput, view: PoseView, R: Tensor, t: Tensor
     ) -> dict[str, Tensor]:
-        """The supervised terms and L_orth on the plain view (weight > 0 only)."""
+        """The supervised terms, L_orth and L_ent on the plain view (weight > 0 only)."""
         cfg, terms = self.cfg, {}
         if self._on("rot"):
             terms["rot"] = rotation_loss(R, view.R_cam_obj)
@@ -145,6 +150,8 @@ class PaidVitObjective:
         if self._on("mask"):
             logits = _required(out.mask_logits, "mask", "mask logits")
             terms["mask"] = mask_loss(logits, view.mask, view.has_mask)
+        if self._on("entropy"):
+            terms["entropy"] = mask_entropy(_required(out.mask_logits, "entropy", "mask logits"))
         if self._on("illum"):
             pred = _required(out.illum, "illum", "illumination predictions")
             terms["illum"] = illum_loss(pred, view.illum, cfg.illum_beta)

@@ -218,8 +218,9 @@ def load_model_from_checkpoint(
 
     Returns:
         ``(model, cfg, extra)``; ``extra`` holds ``progress``, ``metrics``,
-        ``paidvit_version``, ``git_sha``, ``num_illum_targets`` and ``weights``
-        (``"ema"`` or ``"model"``).
+        ``paidvit_version``, ``git_sha``, ``adapted`` (the record of ``paidvit adapt``,
+        None for a trained checkpoint), ``num_illum_targets`` and ``weights`` (``"ema"``
+        or ``"model"``).
     """
     from ..models import build_model, without_pretrained_weights
 
@@ -230,6 +231,7 @@ def load_model_from_checkpoint(
     weights = "ema" if use_ema and ckpt.get("ema") is not None else "model"
     load_weights(model, ckpt[weights], f"{path}: the {weights} weights")
     model.to(device).eval()
-    extra = {key: ckpt.get(key) for key in ("progress", "metrics", "paidvit_version", "git_sha")}
+    keys = ("progress", "metrics", "paidvit_version", "git_sha", "adapted")
+    extra = {key: ckpt.get(key) for key in keys}
     extra.update(num_illum_targets=ckpt["num_illum_targets"], weights=weights)
     return model, cfg, extra
