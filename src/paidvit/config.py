@@ -279,9 +279,9 @@ class AdaptConfig:
     domain: str = choice("lightbox", HIL_DOMAINS)
     boxes_file: str | None = text(None)
     """A boxes file for the crops (``--boxes-file``); None: the base model's own boxes."""
-    images: int | None = ranged(None, ge=1)
+    images: int | None = ranged(None, ge=1, le=10**7)
     """How many of the domain's images (a seeded random subset); None: all."""
-    steps: int = ranged(1000, ge=1)
+    steps: int = ranged(1000, ge=1, le=10**7)
     batch_size: int = ranged(4, ge=1)
     save_every: int = ranged(50, ge=1)
     """Steps between the run's ``last.pt`` checkpoints (and at the end)."""

@@ -109,6 +109,26 @@ DIR_COMMANDS: dict[str, Command] = {
         "--device",
         "cpu",
     ],  # fmt: skip
+    "adapt": lambda a, out: [
+        "adapt",
+        "--checkpoint",
+        str(a["ckpt"]),
+        "--data",
+        str(a["data"]),
+        "--domain",
+        "lightbox",
+        "--out",
+        str(out),
+        "--images",
+        "2",
+        "--steps",
+        "1",
+        "--set",
+        "adapt.batch_size=1",
+        "--no-progress",
+        "--device",
+        "cpu",
+    ],  # fmt: skip
     "demo": lambda a, out: ["demo", "--smoke", "--out", str(out), "--no-progress"],
     "lab": lambda a, out: ["lab", "--smoke", "--out", str(out), "--no-progress"],
     "ablate": lambda a, out: [

@@ -9,8 +9,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..cli_args import int_in
 from ..config_cli import add_set_argument
 from ..constants import HIL_DOMAINS
+
+MAX_COUNT = 10**7
+"""Upper bound of ``--images`` and ``--steps`` (a count without one could hang the command)."""
 
 
 def _adapt(args: argparse.Namespace) -> int:
@@ -49,9 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, metavar="ROOT", help="SPEED+ root")
     p.add_argument("--domain", required=True, choices=HIL_DOMAINS, help="the target domain")
     p.add_argument("--out", required=True, metavar="RUN", help="the adaptation's run folder")
-    p.add_argument("--images", type=int, default=None, metavar="N",
+    p.add_argument("--images", type=int_in(1, MAX_COUNT), default=None, metavar="N",
                    help="a seeded random subset of N images (default: all)")  # fmt: skip
-    p.add_argument("--steps", type=int, default=None, metavar="N",
+    p.add_argument("--steps", type=int_in(1, MAX_COUNT), default=None, metavar="N",
                    help="optimizer steps (default: adapt.steps)")  # fmt: skip
     p.add_argument("--boxes-file", default=None, metavar="CSV",
                    help="crop around these boxes, not the model's own")  # fmt: skip

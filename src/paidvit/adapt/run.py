@@ -28,6 +28,8 @@ from ..config import Config, config_from_dict, config_to_dict
 from ..data import collate_pose_batch, open_speedplus
 from ..data.unlabelled import images_folder, list_domain_images
 from ..errors import UserError
+from ..files import FolderLock, check_output_dir, folder_is_empty, remove_temp_files
+from ..files.lock import LOCK_NAME
 from ..losses import PaidVitObjective
 from .data import adapt_dataset, base_crops, image_subset, step_keys
 from .params import adapt_loss_config, select_parameters
@@ -95,7 +97,7 @@ def _resume_state(last: Path, record: dict[str, Any]) -> dict[str, Any] | None:
 
     if not last.is_file():
         folder = last.parent.parent
-        if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        if not _fresh(folder):
             raise UserError(f"{folder}: not empty and not an adaptation run (no "
                             "checkpoints/last.pt); give an empty or new --out")  # fmt: skip
         return None
@@ -111,6 +113,18 @@ def _resume_state(last: Path, record: dict[str, Any]) -> dict[str, Any] | None:
     return ckpt
 
 
+def _fresh(folder: Path) -> bool:
+    """Whether a run folder holds nothing of a run: absent, empty (a lock aside), or only
+    an empty ``checkpoints/`` (a first checkpoint write killed, its temporary removed)."""
+    if folder_is_empty(folder):
+        return True
+    entries = {e.name: e for e in folder.iterdir() if e.name != LOCK_NAME}
+    checkpoints = entries.get("checkpoints")
+    return (
+        list(entries) == ["checkpoints"] and checkpoints.is_dir() and folder_is_empty(checkpoints)
+    )
+
+
 def _save(path: Path, model, cfg: Config, extra: dict, optimizer, step: int, record, metrics):
     from ..train.checkpoint import TrainProgress, atomic_save, git_sha, make_checkpoint
 
@@ -120,7 +134,6 @@ def _save(path: Path, model, cfg: Config, extra: dict, optimizer, step: int, rec
         progress=TrainProgress(step=step), rng=None, metrics={"adapt": metrics}, sha=git_sha(),
     )  # fmt: skip
     ckpt["adapted"] = {**record, "steps": step}
-    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_save(ckpt, path)
 
 
@@ -200,14 +213,24 @@ def _optimise(model, objective, dataset, optimizer, cfg: Config, device, start: 
 def adapt(request: AdaptRequest) -> AdaptResult:
     """Adapt ``request.checkpoint`` to ``adapt.domain`` of ``request.data``; returns the
     adapted checkpoint (``RUN/checkpoints/last.pt``)."""
+    out = check_output_dir(request.out)
     model, cfg, extra, path, device = _base(request)
     root = open_speedplus(request.data)
     loss_cfg = adapt_loss_config(cfg, model.mask_head is not None, str(path))
     crops = _crops(model, cfg, root, device, request.progress)
     params = select_parameters(model, cfg.adapt.params)
     record = _record(cfg, path, extra, root, crops, params, model)
-    last = Path(request.out) / "checkpoints" / "last.pt"
-    resumed = _resume_state(last, record)
+    last = out / "checkpoints" / "last.pt"
+    with FolderLock(out, "adaptation folder"):
+        if last.parent.is_dir():
+            remove_temp_files(last.parent, any_pid=True)
+        resumed = _resume_state(last, record)
+        return _run(model, cfg, extra, root, crops, record, last, resumed, loss_cfg, device,
+                    request.progress)  # fmt: skip
+
+
+def _run(model, cfg, extra, root, crops, record, last, resumed, loss_cfg, device, progress):
+    """The optimisation of :func:`adapt` in the locked run folder."""
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad],
                                   lr=cfg.adapt.lr, weight_decay=0.0)  # fmt: skip
     start = 0
@@ -216,15 +239,15 @@ def adapt(request: AdaptRequest) -> AdaptResult:
         optimizer.load_state_dict(resumed["optimizer"])
         start = int(resumed["progress"]["step"])
         logger.info("resuming %s at step %d of %d", last, start, cfg.adapt.steps)
-    cfg.adapt.checkpoint = str(path)
+    cfg.adapt.checkpoint = record["base_checkpoint"]
     logger.info("adapting %d parameters (%d tensors) on %d %s images (%s boxes), %d steps",
-                record["parameter_count"], len(params), len(crops.records), cfg.adapt.domain,
-                crops.box_source, cfg.adapt.steps)  # fmt: skip
+                record["parameter_count"], len(record["params"]), len(crops.records),
+                cfg.adapt.domain, crops.box_source, cfg.adapt.steps)  # fmt: skip
     model.eval()  # no patch masking or drop path: only the chosen affines change
     dataset = adapt_dataset(model, cfg, crops, root.camera)
     objective = PaidVitObjective(loss_cfg, cfg.model)
     bar = tqdm(total=cfg.adapt.steps, initial=start, desc=f"adapt {cfg.adapt.domain}",
-               unit="step", disable=not request.progress)  # fmt: skip
+               unit="step", disable=not progress)  # fmt: skip
     step, terms = start, (resumed or {}).get("metrics", {}).get("adapt", {})
     try:
         for step, terms in _optimise(model, objective, dataset, optimizer, cfg, device, start, bar):
