@@ -133,3 +133,17 @@ def test_user_mistakes_are_one_line(case, message, base_ckpt, blind_root, tmp_pa
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [("[]", "a non-empty list of parameter name patterns"),
+     ("[backbone.*, '']", "a non-empty list of parameter name patterns"),
+     ("7", "is not a ListConfig")],
+)  # fmt: skip
+def test_adapt_params_must_be_a_list_of_patterns(value, message):
+    from paidvit.config import load_config
+    from paidvit.errors import UserError
+
+    with pytest.raises(UserError, match=rf"adapt\.params.*{message}"):
+        load_config(None, [f"adapt.params={value}"])

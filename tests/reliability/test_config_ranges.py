@@ -97,7 +97,7 @@ def test_every_leaf_declares_its_range():
         if leaf.base_type in (int, float):
             assert isinstance(leaf.range, Interval), leaf.key
         elif leaf.base_type is list:
-            assert isinstance(leaf.range, Choice) and leaf.range.each, leaf.key
+            assert isinstance(leaf.range, Choice | Text) and leaf.range.each, leaf.key
         else:
             assert leaf.base_type is str and isinstance(leaf.range, Choice | Text), leaf.key
             assert not (isinstance(leaf.range, Choice) and leaf.range.each), leaf.key
