@@ -5,20 +5,28 @@ domains of the synthetic lab.
 ::
 
     python benchmarks/bench_shift.py --out /tmp/shift [--seeds 0 1] [--steps N]
-        [--poses uniform|corridor] [--device auto] [--write-docs] [--tiny]
+        [--stages g0 g3] [--poses uniform|corridor] [--cone-deg D] [--roll-deg D]
+        [--train-images N] [--device auto] [--write-docs] [--tiny]
 
-Both stages share everything but the stage switches: the recipe's backbone, input size,
+Every stage shares everything but the stage switches: the recipe's backbone, input size,
 batch, schedule, EMA, dataset (one generated set), number of optimizer steps (so the same
 images and epochs) and seeds. The recipe is the lab's (full SO(3)); with
 ``--poses corridor`` it is the demo's config on the demo's approach corridor, with the
-lab's larger evaluation splits. G0 is the recipe's config with the keys on which
-``configs/g0.yaml`` and ``configs/g3.yaml`` differ set to G0's values. Each run is a
+lab's larger evaluation splits (``--cone-deg``/``--roll-deg``: another corridor). G0 is
+the recipe's config with the keys on which ``configs/g0.yaml`` and ``configs/g3.yaml``
+differ set to G0's values; ``g0-noaug`` is G0 without photometric augmentation
+(``augment.enabled=false``; crop jitter stays), the baseline of
+``benchmarks/bench_gap.py``. Each run is a
 resumable run folder (``OUT/runs/<stage>-seed<s>``): re-running the command continues
 the unfinished runs and re-evaluates the finished ones. After every run the results so
 far go to ``OUT/shift.json`` and, with ``--write-docs``, to the "Accuracy under
 illumination shift" section of ``docs/benchmarks.md`` (pending runs listed as such).
 
-``--tiny`` is the CI smoke setting: the demo's smoke dataset and model, 2 steps.
+``--rerender-hil`` re-renders the lightbox and sunlamp splits of ``OUT/data`` with the
+current generator (same seed and poses; the synthetic training and validation images,
+and so the trained runs, stay): after a change to the HIL domains, the same runs are
+evaluated on the new images. ``--tiny`` is the CI smoke setting: the demo's smoke
+dataset and model, 2 steps.
 """
 
 from __future__ import annotations
@@ -36,6 +44,9 @@ from common import REPO_ROOT, machine_info, replace_section
 logger = logging.getLogger("benchmarks.shift")
 
 STAGES: tuple[str, ...] = ("g0", "g3")
+"""The default stages: the illumination-shift study."""
+STAGE_LABELS: dict[str, str] = {"g0-noaug": "G0 no-aug", "g0": "G0", "g3": "G3"}
+NO_PHOTOMETRIC_AUGMENTATION = ("augment.enabled=false",)
 DOMAINS: tuple[str, ...] = ("synthetic/validation", "lightbox", "sunlamp")
 DEFAULT_STEPS = {"cpu": 300, "cuda": 20000}
 """Optimizer steps per run by device type (CPU: a background hour on 2 cores)."""
@@ -50,14 +61,17 @@ def _yaml_value(value: Any) -> str:
 
 
 def stage_switches(stage: str) -> tuple[str, ...]:
-    """``key=value`` overrides turning a G3-family config into ``stage`` (``g0`` … ``g3``).
+    """``key=value`` overrides turning a G3-family config into ``stage`` (``g0`` … ``g3``,
+    or ``g0-noaug``).
 
     The keys on which ``configs/<stage>.yaml`` and ``configs/g3.yaml`` differ, at the
-    stage's values (empty for ``g3``).
+    stage's values (empty for ``g3``); ``g0-noaug`` adds ``augment.enabled=false``.
     """
     from paidvit.config import load_config
     from paidvit.demo.runs import flat_config
 
+    if stage == "g0-noaug":
+        return (*stage_switches("g0"), *NO_PHOTOMETRIC_AUGMENTATION)
     target = flat_config(load_config(REPO_ROOT / "configs" / f"{stage}.yaml"))
     g3 = flat_config(load_config(REPO_ROOT / "configs" / "g3.yaml"))
     return tuple(f"{k}={_yaml_value(v)}" for k, v in sorted(target.items()) if g3.get(k) != v)
@@ -74,11 +88,12 @@ def _row(stage: str, seed: int, table: dict[str, Any], seconds: float) -> dict[s
             "E_R_deg_median": row["E_R_deg"]["median"],
             "E_t_m_mean": row["E_t_m"]["mean"],
             "E_t_m_median": row["E_t_m"]["median"],
+            "e_t_median": protocol_terms(row)["S_t"]["median"],
             "score": protocol_terms(row)["S_pose"]["mean"],
             "count": row["count"],
         }
     return {
-        "stage": stage.upper(),
+        "stage": STAGE_LABELS[stage],
         "seed": seed,
         "train_seconds": round(seconds, 1),
         "domains": domains,
@@ -127,7 +142,7 @@ def chance_row(out: Path, run_name: str, device: str) -> dict[str, Any]:
     model, cfg, _ = load_model_from_checkpoint(checkpoint, device=resolve_device(device))
     root = open_speedplus(out / "data")
     baselines = domain_baselines(model, cfg, root, DOMAINS, BASELINE_TRAIN_CROPS, cfg.train.seed)
-    keys = ("E_R_deg_mean", "E_R_deg_median", "E_t_m_mean", "E_t_m_median", "count")
+    keys = ("E_R_deg_mean", "E_R_deg_median", "E_t_m_mean", "E_t_m_median", "e_t_median", "count")
     return {
         domain: {**{k: named["mean target"][k] for k in keys},
                  "score": named["mean target"]["score_mean"]}
@@ -263,12 +278,34 @@ def _recipe(args: argparse.Namespace, device_type: str):
     if args.poses == "corridor":  # the demo's approach corridor, model and objective
         demo = recipe_for("demo", device_type)
         corridor = dict(
-            poses="corridor", cone_deg=demo.dataset.cone_deg, roll_deg=demo.dataset.roll_deg
+            poses="corridor",
+            cone_deg=demo.dataset.cone_deg if args.cone_deg is None else args.cone_deg,
+            roll_deg=demo.dataset.roll_deg if args.roll_deg is None else args.roll_deg,
         )
         recipe = replace(recipe, config=demo.config, dataset=replace(recipe.dataset, **corridor))
     if args.train_images is not None:
         recipe = replace(recipe, dataset=replace(recipe.dataset, n_train=args.train_images))
     return smoke_recipe(recipe) if args.tiny else recipe
+
+
+def rerender_hil(root: Path, spec, workers: int) -> None:
+    """Replace the lightbox and sunlamp splits of ``root`` by the current generator's."""
+    import shutil
+    import tempfile
+
+    from paidvit.synth import generate_dataset
+
+    with tempfile.TemporaryDirectory(dir=root.parent) as tmp:
+        fresh = Path(tmp) / "data"
+        generate_dataset(
+            fresh, n_train=0, n_val=0, n_lightbox=spec.n_lightbox, n_sunlamp=spec.n_sunlamp,
+            size=spec.size, seed=spec.seed, workers=workers, progress=False,
+            pose_sampler=spec.pose_sampler(),
+        )  # fmt: skip
+        for domain in ("lightbox", "sunlamp"):
+            shutil.rmtree(root / domain)
+            shutil.move(fresh / domain, root / domain)
+    logger.info("re-rendered lightbox and sunlamp in %s", root)
 
 
 def _previous(out: Path) -> dict[tuple[str, int], dict[str, Any]]:
@@ -278,8 +315,12 @@ def _previous(out: Path) -> dict[tuple[str, int], dict[str, Any]]:
     return {(r["stage"], r["seed"]): r for r in json.loads(path.read_text()).get("rows", [])}
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Every stage × seed in turn, the results written after each one."""
+def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
+    """Every stage × seed in turn, the results written after each one.
+
+    ``report(result)`` runs after every run (default: with ``--write-docs``, the "shift"
+    section of ``--doc``).
+    """
     import sys
 
     from paidvit.demo.dataset import ensure_dataset
@@ -291,15 +332,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     steps = args.steps or recipe.steps if args.tiny else args.steps or DEFAULT_STEPS[device_type]
     out = Path(args.out)
     ensure_dataset(out / "data", recipe.dataset, workers=args.workers, progress=False)
+    if args.rerender_hil:
+        rerender_hil(out / "data", recipe.dataset, args.workers)
     cfg = build_config(recipe, RunOptions(out=out, device=args.device), steps)
-    planned = [(stage, seed) for seed in args.seeds for stage in STAGES]
+    planned = [(stage, seed) for seed in args.seeds for stage in args.stages]
+    chance_stage = "g3" if "g3" in args.stages else args.stages[0]
     previous = _previous(out)
     result = {
         "budget": budget_line(recipe, cfg, steps),
         "machine": machine_info(1),
         "command": " ".join(["python", *sys.argv]),
         "rows": [],
-        "planned": [f"{s.upper()}-seed{n}" for s, n in planned],
+        "planned": [f"{STAGE_LABELS[s]}-seed{n}" for s, n in planned],
     }
     for stage, seed in planned:
         result["pending"] = [
@@ -312,19 +356,26 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             row["train_seconds"] = previous[(row["stage"], seed)]["train_seconds"]
         result["rows"].append(row)
         result["pending"] = result["pending"][1:]
-        if "chance" not in result and stage == "g3":  # G3's (the default) rotation target
+        if "chance" not in result and stage == chance_stage:  # G3's rotation target if run
             result["chance"] = chance_row(out, f"{stage}-seed{seed}", args.device)
         (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
-        if args.write_docs:
+        if report is not None:
+            report(result)
+        elif args.write_docs:
             write_docs(result, Path(args.doc))
         logger.info("%s-seed%d done: %s", stage, seed, json.dumps(row["domains"]))
     return result
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("::")[0].strip())
+def arguments(description: str, stages: tuple[str, ...] = STAGES) -> argparse.ArgumentParser:
+    """The options of this script (shared with ``bench_gap.py``)."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--out", required=True, help="output folder (data, runs, results)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds")
+    parser.add_argument(
+        "--stages", nargs="+", choices=tuple(STAGE_LABELS), default=list(stages),
+        help=f"stages to train (default {' '.join(stages)})",
+    )  # fmt: skip
     parser.add_argument(
         "--steps", type=int, default=None, help=f"optimizer steps per run (default {DEFAULT_STEPS})"
     )
@@ -335,6 +386,14 @@ def main(argv: list[str] | None = None) -> int:
         help="pose distribution: the lab's full SO(3) (default) or the CPU demo's "
         "approach corridor",
     )
+    parser.add_argument(
+        "--cone-deg", type=float, default=None,
+        help="corridor attitude cone half-angle, degrees (default: the demo's)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--roll-deg", type=float, default=None,
+        help="corridor roll range ± about the line of sight, degrees (default: the demo's)",
+    )  # fmt: skip
     parser.add_argument(
         "--train-images",
         type=int,
@@ -349,8 +408,16 @@ def main(argv: list[str] | None = None) -> int:
         help="update the section of docs/benchmarks.md after every run",
     )
     parser.add_argument("--doc", default=str(DOC), help="the Markdown file --write-docs updates")
+    parser.add_argument(
+        "--rerender-hil", action="store_true",
+        help="re-render lightbox and sunlamp with the current generator (runs stay)",
+    )  # fmt: skip
     parser.add_argument("--tiny", action="store_true", help="CI smoke setting (seconds)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = arguments(__doc__.split("::")[0].strip()).parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     run(args)
     return 0

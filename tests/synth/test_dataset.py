@@ -121,12 +121,18 @@ def domain_stats(tmp_path_factory):
 
 def test_domain_statistics_differ_in_the_documented_direction(domain_stats):
     syn, box, lamp = (domain_stats[d] for d in ("synthetic", "lightbox", "sunlamp"))
-    # sunlamp: saturated highlights, hard shadows, dark background
+    # sunlamp: saturated highlights, hard shadows and a narrow beam, dark background
     assert lamp.saturated_fraction > 2 * max(syn.saturated_fraction, box.saturated_fraction)
-    assert lamp.shadowed_fraction > syn.shadowed_fraction > box.shadowed_fraction
-    # lightbox: many lights, raised black level, almost nothing saturated
-    assert box.shadowed_fraction < 0.05 and box.saturated_fraction < 1e-3
+    assert lamp.shadowed_fraction > 2 * max(syn.shadowed_fraction, box.shadowed_fraction)
+    assert lamp.keypoints_seen < min(syn.keypoints_seen, box.keypoints_seen)
+    # lightbox: diffuse light boxes, raised black level, nothing saturated, low contrast
+    assert box.saturated_fraction < 1e-3
     assert box.mean_intensity > max(syn.mean_intensity, lamp.mean_intensity)
+    assert box.contrast < 0.75 * min(syn.contrast, lamp.contrast)
+    # the target stays findable everywhere (sunlamp: much of the body in deep shadow)
+    for stats in (syn, box, lamp):
+        assert stats.contrast > 0.2 and stats.keypoints_visible >= 8
+        assert stats.keypoints_seen >= (0.15 if stats is lamp else 0.6) * stats.keypoints_visible
 
 
 def test_image_counts_follow_their_definitions():
@@ -140,3 +146,22 @@ def test_image_counts_follow_their_definitions():
     assert c.pixels == 3500 and c.intensity_sum == int(image.astype(np.int64).sum())
     assert c.saturated == int((image >= 250).sum()) and c.foreground == int((mask >= 128).sum())
     assert c.shadowed == int(((mask >= 128) & (unlit >= 128)).sum())
+
+
+def test_contrast_and_seen_keypoints_follow_their_definitions():
+    from paidvit.synth import image_counts
+    from paidvit.synth.stats import DomainStats
+
+    image = np.full((100, 160), 20, np.uint8)
+    mask = np.zeros_like(image)
+    mask[30:70, 50:110] = 255
+    image[30:70, 50:80] = 180  # the left half of the target is lit, the right half dark
+    unlit = np.zeros_like(image)
+    uv = np.array([[50.0, 30.0], [109.0, 30.0], [50.0, 69.0], [109.0, 69.0], [150.0, 90.0]])
+    visible = np.array([True, True, True, True, False])
+    c = image_counts(image, mask, unlit, uv, visible)
+    assert c.keypoints_visible == 4 and c.keypoints_seen == 2  # the two lit corners
+    stats = DomainStats.from_counts([c])
+    fg = (180 * 30 + 20 * 30) / 60
+    assert stats.contrast == pytest.approx((fg - 20) / (fg + 20))
+    assert stats.keypoints_visible == 4 and stats.keypoints_seen == 2

@@ -1,4 +1,6 @@
-"""Synthetic SPEED+-format data: a procedural Tango rendered in three illumination domains.
+"""Synthetic SPEED+-format data: a procedural Tango rendered in three illumination domains
+(the CAD model in the synthetic training domain, the physical mock-up with real lens and
+sensor effects in the lightbox- and sunlamp-like domains).
 
 The embedded default dataset and the domain-shift laboratory: :func:`generate_dataset`
 writes exactly the SPEED+ layout (``camera.json``, ``synthetic/{train,validation}.json``,
@@ -22,8 +24,13 @@ Public API:
   (``camera.json``); :func:`distortion_remap` the exact lens-distortion resampling.
 * ``draw_contact_sheet(root, out_png, n_per_domain)``: samples per domain with mask
   outline and projected keypoints, for any SPEED+-layout root.
-* ``DomainStats``: mean intensity, saturated fraction, shadowed-foreground fraction
-  (defined in :mod:`paidvit.synth.stats`).
+* ``sample_domain(domain, rng) -> DomainSample`` (lighting, materials, optics, sensor of
+  one image; :mod:`paidvit.synth.domains`), ``CAD_MATERIALS`` / ``MOCKUP_MATERIALS``
+  (:mod:`paidvit.synth.materials`); ``TangoRenderer.render_with(R, t, sample, rng)``
+  renders with explicit parameters, and :mod:`paidvit.synth.mechanisms` switches each
+  HIL mechanism off.
+* ``DomainStats``: mean intensity, saturated fraction, shadowed-foreground fraction,
+  contrast, visible and seen keypoints (defined in :mod:`paidvit.synth.stats`).
 
 Command line: ``paidvit synth OUT ...`` and ``paidvit synth sheet ROOT`` (see
 :mod:`paidvit.synth.cli`). Names are imported lazily, so ``paidvit --help`` does not pay
@@ -47,9 +54,15 @@ _EXPORTS: dict[str, str] = {
     "generate_dataset": "dataset",
     "image_rngs": "dataset",
     "DOMAIN_NAMES": "domains",
+    "DomainSample": "domains",
+    "Environment": "domains",
     "Lighting": "domains",
+    "OpticsEffects": "domains",
     "SensorEffects": "domains",
     "sample_domain": "domains",
+    "CAD_MATERIALS": "materials",
+    "MOCKUP_MATERIALS": "materials",
+    "MaterialSet": "materials",
     "gl_context": "gl_scene",
     "CorridorPoseSampler": "poses",
     "PoseSampler": "poses",
@@ -69,8 +82,17 @@ __all__ = sorted(_EXPORTS)
 if TYPE_CHECKING:  # static names for IDEs and type checkers
     from .camera import CameraModel, DistortionRemap, distortion_remap, speedplus_camera
     from .dataset import SPLIT_DOMAINS, SynthSummary, generate_dataset, image_rngs
-    from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
+    from .domains import (
+        DOMAIN_NAMES,
+        DomainSample,
+        Environment,
+        Lighting,
+        OpticsEffects,
+        SensorEffects,
+        sample_domain,
+    )
     from .gl_scene import gl_context
+    from .materials import CAD_MATERIALS, MOCKUP_MATERIALS, MaterialSet
     from .poses import CorridorPoseSampler, PoseSampler, UniformPoseSampler, keypoints_inside
     from .renderer import Rendered, TangoRenderer
     from .sheet import draw_contact_sheet

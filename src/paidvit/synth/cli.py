@@ -7,8 +7,9 @@
     paidvit synth sheet ROOT [--out PNG] [--n N] [--width PX]
 
 The first form writes a SPEED+-layout dataset to OUT, prints a summary (counts, time,
-images/s, per-domain mean intensity, saturated and shadowed-foreground fractions) and
-draws ``OUT/contact_sheet.png``. The second draws the contact sheet of any SPEED+-layout
+images/s, per domain the mean intensity, saturated and shadowed-foreground fractions,
+target/background contrast and visible/seen keypoints per image) and draws
+``OUT/contact_sheet.png``. The second draws the contact sheet of any SPEED+-layout
 root, real or synthetic. (To generate into a folder literally named ``sheet``, write
 ``./sheet``.)
 """

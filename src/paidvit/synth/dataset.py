@@ -53,6 +53,7 @@ from ..files import (
 from .camera import CameraModel, speedplus_camera, torch_threads
 from .poses import PoseSampler, UniformPoseSampler
 from .stats import DomainStats, ImageCounts, image_counts
+from .visibility import keypoint_visibility
 
 log = logging.getLogger(__name__)
 
@@ -145,12 +146,14 @@ class SynthSummary:
             f"in {self.seconds:.1f} s with {self.workers} worker(s): "
             f"{self.images_per_second:.1f} images/s",
             "per image: " + ", ".join(f"{k} {v:.1f}" for k, v in self.stage_ms.items()) + " ms",
-            f"{'domain':<10} {'images':>6} {'mean int.':>9} {'saturated':>9} {'shadowed fg':>11}",
+            f"{'domain':<10} {'images':>6} {'mean int.':>9} {'saturated':>9} {'shadowed fg':>11} "
+            f"{'contrast':>8} {'keypoints visible/seen':>22}",
         ]
         for name, s in self.domain_stats.items():
             lines.append(
                 f"{name:<10} {s.images:>6} {s.mean_intensity:>9.3f} "
-                f"{s.saturated_fraction:>9.4f} {s.shadowed_fraction:>11.3f}"
+                f"{s.saturated_fraction:>9.4f} {s.shadowed_fraction:>11.3f} {s.contrast:>8.3f} "
+                f"{s.keypoints_visible:>13.2f} / {s.keypoints_seen:<6.2f}"
             )
         return "\n".join(lines)
 
@@ -253,7 +256,7 @@ def _render_task(job: _Job, renderers: dict[str, Any], task: _Task) -> _Result:
     t1 = time.perf_counter()
     image, mask, unlit, *_ = renderer.render_detailed(R, t, look_rng)
     t2 = time.perf_counter()
-    counts = image_counts(image, mask, unlit)
+    counts = image_counts(image, mask, unlit, *keypoint_visibility(R, t, job.camera))
     t3 = time.perf_counter()
     ok_img, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     ok_mask, png = cv2.imencode(".png", mask, PNG_MASK_OPTIONS)

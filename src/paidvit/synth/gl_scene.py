@@ -8,7 +8,8 @@ pinhole frame into an RGBA8 buffer (channel meanings in :mod:`.shaders`). Passes
    its resolution matched to the spacecraft's apparent size, 256–2048 texels);
 2. the Earth, when present, at 1/:data:`EARTH_DOWNSCALE` resolution (it is smooth at
    pixel scale), enlarged bilinearly into the frame;
-3. the spacecraft, with back faces culled, depth-tested, shaded with the shadow map.
+3. the spacecraft, with back faces culled, depth-tested, shaded with the shadow map, in
+   the image's material set (:mod:`.materials`), reflecting its environment.
 """
 
 from __future__ import annotations
@@ -25,9 +26,10 @@ import numpy as np
 from ..errors import UserError
 from . import shaders
 from .camera import CameraModel, distortion_remap, gl_projection
-from .domains import Lighting
-from .tango import BOUNDING_CENTER_M, BOUNDING_RADIUS_M, MATERIALS, build_tango_mesh
-from .textures import earth_albedo, wrinkle_slopes
+from .domains import Environment, Lighting
+from .materials import RADIATOR_BOX_M, CellPattern, MaterialSet
+from .tango import BOUNDING_CENTER_M, BOUNDING_RADIUS_M, Material, build_tango_mesh
+from .textures import crinkle_slopes, earth_albedo, wrinkle_slopes
 
 log = logging.getLogger(__name__)
 
@@ -133,6 +135,8 @@ class GLScene:
         self._shadow_fbos: dict[int, tuple[Any, Any]] = {}
         self.earth_tex = self._texture(earth_albedo(), 1)
         self.wrinkle_tex = self._texture(wrinkle_slopes(), 2)
+        self.crinkle_tex = self._texture(crinkle_slopes(), 2)
+        self._materials: MaterialSet | None = None
         small = (math.ceil(w / EARTH_DOWNSCALE), math.ceil(h / EARTH_DOWNSCALE))
         self.background_tex = ctx.texture(small, 2)
         self.background_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -162,13 +166,11 @@ class GLScene:
         return self._shadow_fbos[side]
 
     def _set_static_uniforms(self, w: int, h: int, small: tuple[int, int]) -> None:
-        mats = [MATERIALS[m] for m in sorted(MATERIALS)]
-        self.prog["u_albedo"].value = [m.albedo for m in mats]
-        self.prog["u_spec"].value = [m.specular for m in mats]
-        self.prog["u_shininess"].value = [m.shininess for m in mats]
-        self.prog["u_wrinkle"].value = [m.wrinkle for m in mats]
         self.prog["u_wrinkle_tex"].value = 0
         self.prog["u_shadow_map"].value = 1
+        self.prog["u_crinkle_tex"].value = 4
+        (y0, z0), (y1, z1) = RADIATOR_BOX_M
+        self.prog["u_rad_box"].value = (y0, z0, y1, z1)
         self.prog["u_proj"].write(_mat(gl_projection(self.remap.K_render, (w, h), NEAR_M, FAR_M)))
         self.prog["u_min_radius_per_m"].value = MIN_ROD_RADIUS_PX / self.focal_px
         K = self.remap.K_render
@@ -180,7 +182,12 @@ class GLScene:
         self.upsample_prog["u_size"].value = tuple(float(x) for x in extent)
 
     def draw(
-        self, R: np.ndarray, t: np.ndarray, light: Lighting, roi: Box | None = None
+        self,
+        R: np.ndarray,
+        t: np.ndarray,
+        light: Lighting,
+        materials: MaterialSet,
+        roi: Box | None = None,
     ) -> np.ndarray:
         """Render one pinhole frame; returns the shared ``(H_r, W_r, 4)`` uint8 buffer.
 
@@ -214,8 +221,12 @@ class GLScene:
         if light.earth is not None:
             self._draw_earth(light)
         self._set_lighting(L, light)
+        self._set_environment(light.environment)
+        self._set_beam(R, t, light)
+        self._set_materials(materials)
         self.wrinkle_tex.use(0)
         shadow_tex.use(1)
+        self.crinkle_tex.use(4)
         ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.front_face = "cw"  # the projection mirrors y (see gl_projection)
         ctx.scissor = viewport
@@ -266,6 +277,66 @@ class GLScene:
         p["u_ambient"].value = light.ambient
         p["u_spec_gain"].value = light.specular_gain
         p["u_shininess_scale"].value = light.shininess_scale
+
+    def _set_materials(self, materials: MaterialSet) -> None:
+        if materials is self._materials:
+            return
+        p = self.prog
+        mats = [materials.params[m] for m in Material]
+        p["u_albedo"].value = [m.albedo for m in mats]
+        p["u_spec"].value = [m.specular for m in mats]
+        p["u_shininess"].value = [m.shininess for m in mats]
+        p["u_wrinkle"].value = [m.wrinkle for m in mats]
+        p["u_mirror"].value = [m.mirror for m in mats]
+        p["u_mockup"].value = materials.is_mockup
+        p["u_crinkle"].value = materials.crinkle
+        p["u_crinkle_period"].value = materials.crinkle_period_m
+        p["u_anisotropy"].value = materials.anisotropy
+        if materials.cells is not None:
+            p["u_cells"].value, p["u_cells_look"].value = _pattern(materials.cells)
+        if materials.radiator is not None:
+            rad, pattern = materials.radiator
+            p["u_rad"].value = (rad.albedo, rad.specular, rad.shininess, rad.mirror)
+            p["u_rad_cells"].value, p["u_rad_look"].value = _pattern(pattern)
+        self._materials = materials
+
+    def _set_environment(self, env: Environment | None) -> None:
+        p = self.prog
+        if env is None:
+            p["u_n_env"].value = 0
+            p["u_room"].value = (0.0, 0.0)
+            return
+        n = len(env.lobe_radiance)
+        outer = np.cos(np.deg2rad(env.lobe_radius_deg + env.lobe_edge_deg))
+        inner = np.cos(np.deg2rad(np.maximum(env.lobe_radius_deg - env.lobe_edge_deg, 0.0)))
+        padded = np.zeros((shaders.N_ENV, 3), np.float32)
+        padded[:n] = env.lobe_dirs
+        p["u_env_dir"].write(padded.tobytes())
+        cosines = np.zeros((shaders.N_ENV, 2), np.float32)
+        cosines[:n] = np.stack((outer, inner), axis=1)
+        p["u_env_cos"].write(cosines.tobytes())
+        radiance = np.zeros(shaders.N_ENV, np.float32)
+        radiance[:n] = env.lobe_radiance
+        p["u_env_radiance"].write(radiance.tobytes())
+        p["u_n_env"].value = n
+        p["u_env_key_lobe"].value = bool(env.key_lobe)
+        p["u_room_dir"].value = tuple(env.room_dir)
+        p["u_room"].value = tuple(env.room_radiance)
+
+    def _set_beam(self, R: np.ndarray, t: np.ndarray, light: Lighting) -> None:
+        beam = light.beam
+        if beam is None:
+            self.prog["u_beam"].value = (0.0, 0.0)
+            return
+        centre = R @ np.asarray(BOUNDING_CENTER_M) + t + beam.offset_m
+        self.prog["u_beam_centre"].value = tuple(centre)
+        self.prog["u_beam"].value = (beam.radius_m, beam.edge_m)
+
+
+def _pattern(cells: CellPattern) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The two shader vectors of a tile pattern: (pitch, gaps), (gap look, jitter)."""
+    pitch_gap = (*cells.cell_m, *cells.gap)
+    return pitch_gap, (cells.gap_albedo, cells.gap_specular, cells.shade_jitter)
 
 
 @lru_cache(maxsize=4)

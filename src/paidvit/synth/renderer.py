@@ -1,9 +1,10 @@
 """The in-process renderer: one headless OpenGL (EGL) context per process, reused.
 
-:class:`TangoRenderer` draws the procedural Tango (:mod:`.tango`) under one domain's
-lighting (:mod:`.domains`) as an undistorted pinhole image slightly wider than the
-output, applies the SPEED+ lens distortion exactly with ``cv2.remap``
-(:mod:`.camera`) and then the domain's sensor effects (:mod:`.sensor`). Creating a
+:class:`TangoRenderer` draws the procedural Tango (:mod:`.tango`) in one domain's
+materials and lighting (:mod:`.domains`, :mod:`.materials`) as an undistorted pinhole
+image slightly wider than the output, applies the SPEED+ lens distortion exactly with
+``cv2.remap`` (:mod:`.camera`) and then the domain's lens (:mod:`.optics`) and sensor
+(:mod:`.sensor`) effects. Creating a
 renderer is cheap after the first one in a process: the GL context, the compiled
 programs, the mesh, the textures and the framebuffers are shared by every renderer of
 the same camera.
@@ -23,8 +24,9 @@ from .. import geometry
 from ..constants import SPEEDPLUS_IMAGE_SIZE
 from ..errors import UserError
 from .camera import CameraModel, speedplus_camera
-from .domains import DOMAIN_NAMES, Lighting, SensorEffects, sample_domain
+from .domains import DOMAIN_NAMES, DomainSample, sample_domain
 from .gl_scene import Box, gl_scene
+from .optics import FrameOptics, apply_optics, has_stray_light
 from .sensor import apply_sensor
 from .tango import build_tango_mesh
 
@@ -44,14 +46,13 @@ class Rendered(NamedTuple):
         image: ``(H, W)`` uint8 grayscale as the sensor records it.
         mask: ``(H, W)`` uint8, 255 on the spacecraft.
         unlit: ``(H, W)`` uint8, ≥ 128 on spacecraft points no light reaches directly.
-        lighting, sensor: the scene and sensor parameters used.
+        sample: the lighting, materials, optics and sensor parameters used.
     """
 
     image: np.ndarray
     mask: np.ndarray
     unlit: np.ndarray
-    lighting: Lighting
-    sensor: SensorEffects
+    sample: DomainSample
 
 
 class TangoRenderer:
@@ -99,36 +100,39 @@ class TangoRenderer:
         self, R_cam_obj: np.ndarray, t_cam_obj: np.ndarray, rng: np.random.Generator
     ) -> Rendered:
         """Like :meth:`render`, also returning the unlit map and the scene parameters."""
-        lighting, sensor = sample_domain(self.domain, rng)
-        return self.render_with(R_cam_obj, t_cam_obj, lighting, sensor, rng)
+        sample = sample_domain(self.domain, rng)
+        return self.render_with(R_cam_obj, t_cam_obj, sample, rng)
 
     def render_with(
         self,
         R_cam_obj: np.ndarray,
         t_cam_obj: np.ndarray,
-        lighting: Lighting,
-        sensor: SensorEffects,
+        sample: DomainSample,
         rng: np.random.Generator,
     ) -> Rendered:
-        """Render with explicit lighting and sensor effects (``rng``: sensor noise)."""
+        """Render with explicit scene, optics and sensor parameters (``rng``: noise)."""
         import cv2
 
         t0 = time.perf_counter()
         R, t = np.asarray(R_cam_obj, np.float64), np.asarray(t_cam_obj, np.float64)
+        lighting = sample.lighting
         roi = render_roi = None
         if lighting.earth is None:  # black background: work only around the spacecraft
             roi, render_roi = self.spacecraft_roi(R, t), self.spacecraft_render_roi(R, t)
-        pixels = self._scene.draw(R, t, lighting, render_roi)
+        pixels = self._scene.draw(R, t, lighting, sample.materials, render_roi)
         t1 = time.perf_counter()
         radiance, overexposed, coverage, unlit = cv2.split(self.distort(pixels, roi))
         t2 = time.perf_counter()
         _, mask = cv2.threshold(coverage, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)
-        image = apply_sensor(radiance, overexposed, sensor, rng)
+        frame = FrameOptics(self.camera.K, self.camera.size, float(t[2]), lighting.key_dir, roi)
+        image = apply_optics(radiance, overexposed, sample.optics, frame)
+        lit = None if has_stray_light(sample.optics) else roi  # where light reaches the sensor
+        image = apply_sensor(image, overexposed, sample.sensor, rng, lit)
         t3 = time.perf_counter()
         self.timings["render"] += t1 - t0
         self.timings["remap"] += t2 - t1
         self.timings["post"] += t3 - t2
-        return Rendered(image, mask, unlit, lighting, sensor)
+        return Rendered(image, mask, unlit, sample)
 
     def spacecraft_roi(self, R_cam_obj: np.ndarray, t_cam_obj: np.ndarray) -> tuple[slice, slice]:
         """Output rows and columns that can see the spacecraft (its vertices' box + margin).

@@ -1,10 +1,22 @@
-"""Sensor and optics effects on the distorted radiance: bloom, glare, contrast, blur, noise.
+"""Sensor effects on the image the lens forms: blooming, noise, contrast, response curve.
 
-Applied after the distortion remap, in output pixels, in this order: bloom and glare
-from the over-exposed radiance (the halo and streaks spread light from saturated
-highlights into their neighbourhood), contrast (``gain · x + black_level``), Gaussian
-optical blur, then additive Gaussian read noise. Everything runs on uint8/float32
-OpenCV images; random numbers come from the image's own generator.
+Applied after the lens (:mod:`paidvit.synth.optics`), in output pixels, in this order:
+
+1. **blooming** — the charge of over-exposed pixels spills along their sensor column
+   (a vertical streak whose length grows with the over-exposure);
+2. **shot noise** — photon noise, Gaussian with variance ``shot_noise · x`` for a signal
+   of ``x`` grey levels, wherever light reaches the sensor (the spacecraft's region, or
+   the whole frame when the lens spreads stray light over it);
+3. **contrast** — ``gain · x + black_level``;
+4. **read noise** (Gaussian, σ = ``noise_sigma``) and **column fixed-pattern noise**
+   (one offset per sensor column, the same in every image of a size, scaled by
+   ``column_noise``);
+5. **response curve** — ``y = ((x + ε)^(1/γ) − ε^(1/γ)) / ((1 + ε)^(1/γ) − ε^(1/γ))``
+   on ``x, y ∈ [0, 1]``, a gamma with a finite slope at black (ε = :data:`GAMMA_TOE`).
+
+Everything runs on uint8/float32 OpenCV images; random numbers come from the image's own
+generator. An all-default :class:`~paidvit.synth.domains.SensorEffects` is the ideal
+sensor and returns its input unchanged.
 """
 
 from __future__ import annotations
@@ -14,21 +26,17 @@ from functools import lru_cache
 import numpy as np
 
 from .domains import SensorEffects
+from .optics import grow
 from .shaders import BLOOM_RANGE
 
-BLOOM_DOWNSCALE = 8
-"""Bloom and glare are computed at 1/8 resolution (they are smooth)."""
-BLOOM_SIGMA_FRAC = 0.012
-"""Bloom halo σ as a fraction of the image width."""
-GLARE_LENGTH_FRAC = 0.08
-"""Glare streak decay length as a fraction of the image width."""
-GLARE_SOURCE_CLIP = 255.0
-"""Over-exposure above one more full scale adds no more glare *(choice)*."""
 NOISE_MARGIN_PX = 64
 NOISE_FIELD_SEED = 20230317
-"""Read noise is cut at a random offset out of one fixed Gaussian field per image size,
-slightly larger than the image *(choice, for speed: drawing 2.3 M normals per image cost
-more than the rest of the sensor model)*; the offset comes from the image's generator."""
+"""Read and shot noise are cut at random offsets out of one fixed Gaussian field per image
+size, slightly larger than the image *(choice, for speed: drawing 2.3 M normals per image
+cost more than the rest of the sensor model)*; the offsets come from the image's generator."""
+COLUMN_NOISE_SEED = 4242
+"""The sensor's column offsets (fixed pattern noise) *(a property of the camera)*."""
+GAMMA_TOE = 0.01
 
 
 @lru_cache(maxsize=2)
@@ -38,71 +46,91 @@ def _noise_field(shape: tuple[int, int]) -> np.ndarray:
     return rng.standard_normal((h + NOISE_MARGIN_PX, w + NOISE_MARGIN_PX), dtype=np.float32)
 
 
-def _add_noise(image: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
-    """``image`` (uint8) plus Gaussian noise of σ = ``sigma`` grey levels, rounded, clipped."""
-    import cv2
-
-    h, w = image.shape
+def _noise_cut(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """A ``shape`` window of unit Gaussian noise at an offset drawn from ``rng``."""
+    h, w = shape
     oy, ox = (int(x) for x in rng.integers(0, NOISE_MARGIN_PX, 2))
-    noise = _noise_field((h, w))[oy : oy + h, ox : ox + w]
-    return cv2.addWeighted(image, 1.0, noise, float(sigma), 0.0, dtype=cv2.CV_8U)
+    return _noise_field(shape)[oy : oy + h, ox : ox + w]
 
 
-@lru_cache(maxsize=256)
-def _glare_kernel(length_px: float, angle_deg: int) -> np.ndarray:
-    """A normalised two-streak (cross) kernel with exponential fall-off (cached)."""
-    half = max(2, int(np.ceil(3 * length_px)))
-    yy, xx = np.mgrid[-half : half + 1, -half : half + 1].astype(np.float32)
-    kernel = np.zeros_like(xx)
-    for a in np.deg2rad((angle_deg, angle_deg + 90.0)):
-        along = xx * np.cos(a) + yy * np.sin(a)
-        across = -xx * np.sin(a) + yy * np.cos(a)
-        kernel += np.exp(-np.abs(along) / length_px) * np.exp(-(across**2) / 0.5)
-    return kernel / kernel.sum()
+@lru_cache(maxsize=2)
+def _column_pattern(shape: tuple[int, int]) -> np.ndarray:
+    """``shape`` float32: one unit-σ offset per column, repeated down the rows."""
+    h, w = shape
+    offsets = np.random.default_rng(COLUMN_NOISE_SEED).standard_normal(w).astype(np.float32)
+    return np.ascontiguousarray(np.broadcast_to(offsets, (h, w)))
 
 
-def _halo(overexposed: np.ndarray, effects: SensorEffects) -> np.ndarray:
-    """``(H, W)`` float32 light spread from over-exposed pixels, in grey levels."""
+@lru_cache(maxsize=64)
+def response_lut(gamma: float) -> np.ndarray:
+    """``(256,)`` uint8 look-up table of the response curve (module docstring, step 5)."""
+    x = np.arange(256, dtype=np.float64) / 255.0
+    p, eps = 1.0 / gamma, GAMMA_TOE
+    y = ((x + eps) ** p - eps**p) / ((1.0 + eps) ** p - eps**p)
+    return np.round(np.clip(y, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _blooming(image: np.ndarray, overexposed: np.ndarray, length_frac: float, region):
+    """Column charge spill of over-exposed pixels (modifies ``image`` on the region)."""
     import cv2
 
-    h, w = overexposed.shape
-    small_size = (max(1, w // BLOOM_DOWNSCALE), max(1, h // BLOOM_DOWNSCALE))
-    small = cv2.resize(overexposed, small_size, interpolation=cv2.INTER_AREA).astype(np.float32)
-    small *= BLOOM_RANGE  # excess radiance over full scale, grey levels
-    sigma = BLOOM_SIGMA_FRAC * small_size[0]
-    spread = effects.bloom * cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
-    if effects.glare > 0:
-        length = round(GLARE_LENGTH_FRAC * small_size[0], 1)
-        kernel = _glare_kernel(length, round(effects.glare_angle_deg) % 180)  # whole degrees
-        source = np.minimum(small, GLARE_SOURCE_CLIP)  # streaks saturate, halos do not
-        spread += effects.glare * cv2.filter2D(source, -1, kernel) * 4.0
-    return cv2.resize(spread, (w, h), interpolation=cv2.INTER_LINEAR)
+    h = image.shape[0]
+    length = max(3, int(round(length_frac * h)) | 1)  # odd window, pixels
+    rows, cols = grow(region, (length, 0), image.shape)
+    excess = overexposed[rows, cols].astype(np.float32) * (BLOOM_RANGE / 255.0)  # full wells
+    if not excess.any():
+        return image
+    spill = cv2.boxFilter(excess, -1, (1, length), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    image[rows, cols] = cv2.addWeighted(image[rows, cols], 1.0, spill, 255.0, 0.0, dtype=cv2.CV_8U)
+    return image
+
+
+def _shot_noise(image: np.ndarray, strength: float, region, rng: np.random.Generator):
+    """Signal-dependent Gaussian noise on the region (modifies ``image``)."""
+    import cv2
+
+    rows, cols = grow(region, (0, 0), image.shape)
+    block = image[rows, cols]
+    if block.size == 0:
+        return image
+    sigma = cv2.LUT(block, np.sqrt(strength * np.arange(256, dtype=np.float32)))
+    noise = cv2.multiply(_noise_cut(image.shape, rng)[rows, cols], sigma)
+    image[rows, cols] = cv2.addWeighted(block, 1.0, noise, 1.0, 0.0, dtype=cv2.CV_8U)
+    return image
 
 
 def apply_sensor(
-    radiance: np.ndarray,
+    image: np.ndarray,
     overexposed: np.ndarray,
     effects: SensorEffects,
     rng: np.random.Generator,
+    region: tuple[slice, slice] | None = None,
 ) -> np.ndarray:
     """The grayscale image ``(H, W)`` uint8 the camera records.
 
     Args:
-        radiance: ``(H, W)`` uint8 exposed radiance clipped to full scale.
+        image: ``(H, W)`` uint8 irradiance from the lens, clipped to full scale (may be
+            modified).
         overexposed: ``(H, W)`` uint8 radiance above full scale, ``/ BLOOM_RANGE``.
         effects: this image's sensor parameters.
         rng: the image's generator (noise).
+        region: ``(rows, cols)`` outside which no light reaches the sensor (None:
+            anywhere).
     """
     import cv2
 
-    image = radiance
-    if effects.bloom > 0 or effects.glare > 0:
-        halo = _halo(overexposed, effects)
-        image = cv2.addWeighted(image, 1.0, halo, 1.0, 0.0, dtype=cv2.CV_8U)
+    if effects.blooming > 0:
+        image = _blooming(image, overexposed, effects.blooming, region)
+    if effects.shot_noise > 0:
+        image = _shot_noise(image, effects.shot_noise, region, rng)
     if effects.gain != 1.0 or effects.black_level != 0.0:
         image = cv2.convertScaleAbs(image, alpha=effects.gain, beta=effects.black_level)
-    if effects.blur_sigma_px > 0:
-        image = cv2.GaussianBlur(image, (0, 0), effects.blur_sigma_px)
-    if effects.noise_sigma > 0:
-        image = _add_noise(image, effects.noise_sigma, rng)
+    if effects.noise_sigma > 0 or effects.column_noise > 0:
+        noise = cv2.addWeighted(
+            _noise_cut(image.shape, rng), float(effects.noise_sigma),
+            _column_pattern(image.shape), float(effects.column_noise), 0.0,
+        )  # fmt: skip
+        image = cv2.addWeighted(image, 1.0, noise, 1.0, 0.0, dtype=cv2.CV_8U)
+    if effects.gamma != 1.0:
+        image = cv2.LUT(image, response_lut(round(effects.gamma, 3)))
     return image

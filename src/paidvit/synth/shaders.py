@@ -9,10 +9,14 @@ key light is occluded or behind the surface and so is every fill light: "shadowe
 
 from __future__ import annotations
 
+from .domains import MAX_ENV_LOBES as N_ENV
+from .domains import MAX_FILL_LIGHTS as N_FILL
+from .tango import Material
+
 BLOOM_RANGE = 7.0
 """Radiance above full scale that the G channel can carry (1 + 7 = 8× full scale)."""
 
-N_MATERIALS = 5
+N_MATERIALS = len(Material)
 
 _ROD_POSITION = """
 vec3 rod_position(float min_radius_per_m) {
@@ -135,7 +139,8 @@ void main() {
 
 SPACECRAFT_FRAGMENT = f"""
 #version 330
-#define N_FILL 4
+#define N_FILL {N_FILL}
+#define N_ENV {N_ENV}
 uniform mat3 u_R;
 uniform mat4 u_light;
 uniform bool u_shadows;
@@ -151,8 +156,32 @@ uniform float u_albedo[{N_MATERIALS}];
 uniform float u_spec[{N_MATERIALS}];
 uniform float u_shininess[{N_MATERIALS}];
 uniform float u_wrinkle[{N_MATERIALS}];
+uniform float u_mirror[{N_MATERIALS}];  // environment reflectance at normal incidence
 uniform sampler2D u_wrinkle_tex;     // RG8: height-field slopes, tileable
 uniform sampler2DShadow u_shadow_map;
+// the mock-up material set (u_mockup false: the CAD set, shaded exactly as it always was)
+uniform bool u_mockup;
+uniform sampler2D u_crinkle_tex;     // RG8: facet slopes of crinkled foil, tileable
+uniform float u_crinkle;             // facet-normal strength
+uniform float u_crinkle_period;      // metres per texture tile
+uniform float u_anisotropy;          // MLI highlight exponent ratio across / along the folds
+uniform vec4 u_cells;                // solar cells: pitch x, y (m), gap fraction x, y
+uniform vec3 u_cells_look;           // gap albedo, gap specular, tile shade jitter
+uniform vec4 u_rad_box;              // radiator area on the ±x sides: y0, z0, y1, z1 (m)
+uniform vec4 u_rad;                  // radiator tiles: albedo, specular, shininess, mirror
+uniform vec4 u_rad_cells;            // their pitch x, y (m), gap fraction x, y
+uniform vec3 u_rad_look;             // gap albedo, gap specular, tile shade jitter
+// what mirror-like surfaces reflect (u_n_env = 0 and zero room: nothing)
+uniform int u_n_env;
+uniform vec3 u_env_dir[N_ENV];
+uniform vec2 u_env_cos[N_ENV];       // cos of (radius + edge), cos of (radius - edge)
+uniform float u_env_radiance[N_ENV];
+uniform bool u_env_key_lobe;         // lobe 0 is the key light (shadowed like it)
+uniform vec3 u_room_dir;
+uniform vec2 u_room;                 // room radiance on its dark and its bright side
+// the key light's beam (u_beam.x <= 0: unlimited)
+uniform vec3 u_beam_centre;          // a point on the beam axis, camera frame
+uniform vec2 u_beam;                 // radius, soft-edge width (m)
 in vec3 v_pos;
 in vec3 v_pos_obj;
 in vec3 v_normal_obj;
@@ -166,12 +195,22 @@ vec2 face_uv(vec3 p, vec3 n) {{
     return p.xy;
 }}
 
-vec3 perturbed_normal(vec3 n, float amount) {{
-    if (amount <= 0.0) return n;
-    vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 1.3).rg * 2.0 - 1.0;
+vec3 slope_normal(vec3 n, vec2 slope, float amount) {{
     vec3 t = normalize(cross(n, abs(n.z) < 0.9 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
     vec3 b = cross(n, t);
     return normalize(n + amount * (slope.x * t + slope.y * b));
+}}
+
+vec3 perturbed_normal(vec3 n, float amount) {{
+    if (amount <= 0.0) return n;
+    vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 1.3).rg * 2.0 - 1.0;
+    return slope_normal(n, slope, amount);
+}}
+
+vec3 crinkled_normal(vec3 n, vec3 n_face) {{
+    vec2 uv = face_uv(v_pos_obj, n_face) / u_crinkle_period;
+    vec2 slope = texture(u_crinkle_tex, uv).rg * 2.0 - 1.0;
+    return slope_normal(n, slope, u_crinkle);
 }}
 
 float solar_grid(vec3 p) {{
@@ -179,6 +218,25 @@ float solar_grid(vec3 p) {{
     vec2 cell = fract(p.xy / vec2(0.040, 0.062));
     vec2 line = step(cell, vec2(0.06, 0.04)) + step(vec2(0.97, 0.98), cell);
     return clamp(line.x + line.y, 0.0, 1.0);
+}}
+
+float tile_shade(vec2 tile) {{
+    return fract(sin(dot(tile, vec2(12.9898, 78.233))) * 43758.5453) * 2.0 - 1.0;
+}}
+
+void tiles(vec2 p, vec4 cells, vec3 look, inout float albedo, inout float spec) {{
+    // a grid of tiles of pitch cells.xy with gaps of fraction cells.zw, shades varying
+    vec2 q = p / cells.xy;
+    vec2 f = fract(q);
+    vec2 g = step(f, 0.5 * cells.zw) + step(1.0 - 0.5 * cells.zw, f);
+    float gap = clamp(g.x + g.y, 0.0, 1.0);
+    albedo = mix(albedo * (1.0 + look.z * tile_shade(floor(q))), look.x, gap);
+    spec = mix(spec, look.y, gap);
+}}
+
+bool on_radiator(vec3 p, vec3 n) {{
+    return abs(n.x) > 0.5 && p.y > u_rad_box.x && p.z > u_rad_box.y
+        && p.y < u_rad_box.z && p.z < u_rad_box.w;
 }}
 
 float key_visibility(vec3 n) {{
@@ -189,6 +247,13 @@ float key_visibility(vec3 n) {{
     return texture(u_shadow_map, c);
 }}
 
+float key_beam() {{
+    if (u_beam.x <= 0.0) return 1.0;
+    vec3 d = v_pos - u_beam_centre;
+    float across = length(d - u_key_dir * dot(d, u_key_dir));
+    return 1.0 - smoothstep(u_beam.x, u_beam.x + u_beam.y, across);
+}}
+
 float blinn_phong(vec3 n, vec3 v, vec3 l, float spec, float shin) {{
     float nl = dot(n, l);
     if (nl <= 0.0) return 0.0;
@@ -196,31 +261,85 @@ float blinn_phong(vec3 n, vec3 v, vec3 l, float spec, float shin) {{
     return spec * pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) / 25.0;
 }}
 
+float anisotropic_phong(vec3 n, vec3 v, vec3 l, float spec, float shin, vec3 fold) {{
+    // Ashikhmin-Shirley lobe: exponent shin * a along the folds, shin / a across them
+    float nl = dot(n, l);
+    if (nl <= 0.0) return 0.0;
+    vec3 h = normalize(l + v);
+    vec3 t = normalize(fold - n * dot(fold, n));
+    vec3 b = cross(n, t);
+    float nu = shin * u_anisotropy, nv = shin / u_anisotropy;
+    float nh = max(dot(n, h), 0.0);
+    float e = (nu * dot(h, t) * dot(h, t) + nv * dot(h, b) * dot(h, b)) / max(1.0 - nh * nh, 1e-6);
+    return spec * pow(nh, e) * sqrt((nu + 8.0) * (nv + 8.0)) / 25.0;
+}}
+
+float lobe(vec3 n, vec3 v, vec3 l, float spec, float shin, vec3 fold) {{
+    if (dot(fold, fold) > 0.0) return anisotropic_phong(n, v, l, spec, shin, fold);
+    return blinn_phong(n, v, l, spec, shin);
+}}
+
+float environment(vec3 r, float key_vis) {{
+    float radiance = mix(u_room.x, u_room.y, 0.5 + 0.5 * dot(r, u_room_dir));
+    for (int i = 0; i < u_n_env; ++i) {{
+        float w = smoothstep(u_env_cos[i].x, u_env_cos[i].y, dot(r, u_env_dir[i]));
+        if (i == 0 && u_env_key_lobe) w *= key_vis;
+        radiance += u_env_radiance[i] * w;
+    }}
+    return radiance;
+}}
+
 void main() {{
     int m = v_material;
     float albedo = u_albedo[m];
     float spec = u_spec[m] * u_spec_gain;
     float shin = max(u_shininess[m] * u_shininess_scale, 1.0);
+    float wrinkle = u_wrinkle[m];
+    float mirror = u_mirror[m];
     vec3 n_obj = normalize(v_normal_obj);
-    if (m == 1 && n_obj.z > 0.5) {{
+    vec3 n_face = n_obj;
+    vec3 fold = vec3(0.0);             // MLI fold direction (body frame); 0: isotropic
+    bool foil = false;
+    if (u_mockup) {{
+        if (m == 1 && n_obj.z > 0.5) {{
+            tiles(v_pos_obj.xy, u_cells, u_cells_look, albedo, spec);
+        }} else if (m == 0 && on_radiator(v_pos_obj, n_obj)) {{
+            albedo = u_rad.x;
+            spec = u_rad.y * u_spec_gain;
+            shin = u_rad.z;
+            mirror = u_rad.w;
+            wrinkle = 0.0;
+            tiles(v_pos_obj.yz, u_rad_cells, u_rad_look, albedo, spec);
+        }} else if (m == 0) {{
+            foil = true;
+            fold = abs(n_obj.x) > 0.5 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
+        }}
+    }} else if (m == 1 && n_obj.z > 0.5) {{
         float grid = solar_grid(v_pos_obj);
         albedo = mix(albedo, 0.55, grid);
         spec = mix(spec, 0.2, grid);
     }}
-    n_obj = perturbed_normal(n_obj, u_wrinkle[m]);
+    n_obj = perturbed_normal(n_obj, wrinkle);
+    if (foil) n_obj = crinkled_normal(n_obj, n_face);
     vec3 n = normalize(u_R * n_obj);
     vec3 v = normalize(-v_pos);
     if (dot(n, v) < 0.0) n = -n;
     vec3 n_geo = normalize(u_R * normalize(v_normal_obj));
     if (dot(n_geo, v) < 0.0) n_geo = -n_geo;
-    float vis = key_visibility(n_geo);
+    vec3 fold_cam = u_R * fold;
+    float vis = key_visibility(n_geo) * key_beam();
     float direct = u_key * vis * max(dot(n, u_key_dir), 0.0);
     float radiance = u_ambient * albedo + albedo * direct
-                     + u_key * vis * blinn_phong(n, v, u_key_dir, spec, shin);
+                     + u_key * vis * lobe(n, v, u_key_dir, spec, shin, fold_cam);
     for (int i = 0; i < u_n_fill; ++i) {{
         float irradiance = u_fill[i] * max(dot(n, u_fill_dir[i]), 0.0);
         direct += irradiance;
-        radiance += albedo * irradiance + u_fill[i] * blinn_phong(n, v, u_fill_dir[i], spec, shin);
+        radiance += albedo * irradiance
+                    + u_fill[i] * lobe(n, v, u_fill_dir[i], spec, shin, fold_cam);
+    }}
+    if (mirror > 0.0) {{
+        float fresnel = mirror + (1.0 - mirror) * pow(1.0 - max(dot(n, v), 0.0), 5.0);
+        radiance += fresnel * environment(reflect(-v, n), vis);
     }}
     float unlit = direct < 1e-4 ? 1.0 : 0.0;  // no light reaches this point directly
     float e = radiance;

@@ -43,27 +43,6 @@ class Material(IntEnum):
     DARK = 4
 
 
-@dataclass(frozen=True)
-class MaterialParams:
-    """Shading of one material: Lambert albedo, Blinn–Phong specular, normal wrinkles."""
-
-    albedo: float
-    specular: float
-    shininess: float
-    wrinkle: float
-    """Strength of the normal perturbation by the wrinkle texture (0 = flat)."""
-
-
-MATERIALS: dict[Material, MaterialParams] = {
-    Material.MLI: MaterialParams(albedo=0.60, specular=0.9, shininess=70.0, wrinkle=0.45),
-    Material.SOLAR: MaterialParams(albedo=0.10, specular=0.6, shininess=300.0, wrinkle=0.0),
-    Material.PANEL: MaterialParams(albedo=0.40, specular=0.1, shininess=10.0, wrinkle=0.0),
-    Material.METAL: MaterialParams(albedo=0.65, specular=1.0, shininess=50.0, wrinkle=0.0),
-    Material.DARK: MaterialParams(albedo=0.03, specular=0.05, shininess=5.0, wrinkle=0.0),
-}
-"""*(choice)* Solar cells are dark with a glassy glint and bright interconnect lines
-(drawn by the shader); MLI is specular with wrinkled normals; antennas are metal."""
-
 BODY_LO = (-0.37, -0.264, 0.0)
 BODY_HI = (0.37, 0.304, 0.3015)
 PANEL_LO = (-0.37, -0.385, 0.3015)

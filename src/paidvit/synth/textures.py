@@ -1,8 +1,10 @@
-"""Procedural textures made once per process: the Earth's albedo and MLI wrinkles.
+"""Procedural textures made once per process: the Earth's albedo, MLI wrinkles and the
+mock-up foil's crinkle facets.
 
-Both come from periodic power-law noise (white noise shaped in the Fourier domain), so
-they tile seamlessly. They use fixed seeds: the textures are part of the renderer, not
-of an image, and every worker builds the same ones.
+The first two come from periodic power-law noise (white noise shaped in the Fourier
+domain), the facets from a periodic jittered Voronoi tiling, so all tile seamlessly.
+They use fixed seeds: the textures are part of the renderer, not of an image, and every
+worker builds the same ones.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import numpy as np
 
 EARTH_TEXTURE_SEED = 20210501
 WRINKLE_TEXTURE_SEED = 7
+CRINKLE_TEXTURE_SEED = 11
 
 
 def periodic_noise(shape: tuple[int, int], beta: float, rng: np.random.Generator) -> np.ndarray:
@@ -51,5 +54,39 @@ def wrinkle_slopes(size: int = 256) -> np.ndarray:
     gx = 0.5 * (np.roll(height, -1, axis=1) - np.roll(height, 1, axis=1))
     gy = 0.5 * (np.roll(height, -1, axis=0) - np.roll(height, 1, axis=0))
     scale = np.percentile(np.abs(np.stack((gx, gy))), 98)
-    slopes = np.clip(np.stack((gx, gy), axis=-1) / scale, -1.0, 1.0)
-    return np.round(slopes * 127.0 + 128.0).astype(np.uint8)
+    return _encode_slopes(np.stack((gx, gy), axis=-1) / scale)
+
+
+def _encode_slopes(slopes: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` slopes in ``[-1, 1]`` → uint8 with 128 = flat."""
+    return np.round(np.clip(slopes, -1.0, 1.0) * 127.0 + 128.0).astype(np.uint8)
+
+
+def crinkle_slopes(size: int = 256, cells: int = 12) -> np.ndarray:
+    """``(size, size, 2)`` uint8 slopes of crinkled foil: flat facets with random tilts.
+
+    A periodic Voronoi tiling of ``cells × cells`` jittered sites; each facet has one
+    random slope (σ 0.45 per axis, in units of the full ±1 range) plus a slight bulge
+    towards its site, so neighbouring facets meet at creases.
+    """
+    rng = np.random.default_rng(CRINKLE_TEXTURE_SEED)
+    pitch = size / cells
+    sites = (np.stack(np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij"), -1)
+             + rng.uniform(0.1, 0.9, (cells, cells, 2))) * pitch  # fmt: skip
+    tilt = rng.normal(0.0, 0.45, (cells, cells, 2))
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float64) + 0.5
+    best = np.full((size, size), np.inf)
+    slopes = np.zeros((size, size, 2))
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            iy = (np.floor(yy / pitch).astype(int) + dy) % cells
+            ix = (np.floor(xx / pitch).astype(int) + dx) % cells
+            site = sites[iy, ix]  # (size, size, 2), unwrapped towards this pixel
+            sy = site[..., 0] + np.round((yy - site[..., 0]) / size) * size
+            sx = site[..., 1] + np.round((xx - site[..., 1]) / size) * size
+            d2 = (yy - sy) ** 2 + (xx - sx) ** 2
+            closer = d2 < best
+            best = np.where(closer, d2, best)
+            bulge = 0.35 * np.stack((xx - sx, yy - sy), -1) / pitch
+            slopes = np.where(closer[..., None], tilt[iy, ix] + bulge, slopes)
+    return _encode_slopes(slopes)
