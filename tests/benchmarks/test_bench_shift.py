@@ -57,3 +57,22 @@ def test_seed_statistics_are_the_mean_and_sample_sd_per_stage(bench):
     assert abs(g0["E_R_deg_median_sd"] - 50**0.5) < 1e-12  # sample SD of (20, 30)
     assert abs(g0["score_mean"] - 0.5) < 1e-12 and g0["E_t_m_mean_sd"] == 0.0
     assert g3["seeds"] == 1 and g3["E_R_deg_median_sd"] == 0.0 and g3["score_mean"] == 0.2
+
+
+def test_rerender_hil_replaces_only_the_hil_splits(bench, tmp_path):
+    from paidvit.demo.dataset import ensure_dataset
+    from paidvit.demo.recipes import DatasetSpec
+
+    shift = bench("bench_shift")
+    spec = DatasetSpec(n_train=2, n_val=1, n_lightbox=2, n_sunlamp=1, size=(160, 100))
+    root = ensure_dataset(tmp_path / "data", spec, workers=1, progress=False)
+    lightbox = root / "lightbox" / "images" / "img000001.jpg"
+    train = root / "synthetic" / "images" / "img000001.jpg"
+    original, train_bytes = lightbox.read_bytes(), train.read_bytes()
+    lightbox.write_bytes(b"stale")
+    train.touch()
+    mtime = train.stat().st_mtime_ns
+    shift.rerender_hil(root, spec, workers=1)
+    assert lightbox.read_bytes() == original  # the same generator renders the same bytes
+    assert train.read_bytes() == train_bytes and train.stat().st_mtime_ns == mtime
+    assert len(list((root / "sunlamp" / "masks").iterdir())) == 1

@@ -26,7 +26,7 @@ from ..errors import UserError
 from .camera import CameraModel, speedplus_camera
 from .domains import DOMAIN_NAMES, DomainSample, sample_domain
 from .gl_scene import Box, gl_scene
-from .optics import FrameOptics, apply_optics, has_stray_light
+from .optics import FrameOptics, apply_optics, grow
 from .sensor import apply_sensor
 from .tango import build_tango_mesh
 
@@ -126,8 +126,7 @@ class TangoRenderer:
         _, mask = cv2.threshold(coverage, MASK_THRESHOLD - 1, 255, cv2.THRESH_BINARY)
         frame = FrameOptics(self.camera.K, self.camera.size, float(t[2]), lighting.key_dir, roi)
         image = apply_optics(radiance, overexposed, sample.optics, frame)
-        lit = None if has_stray_light(sample.optics) else roi  # where light reaches the sensor
-        image = apply_sensor(image, overexposed, sample.sensor, rng, lit)
+        image = apply_sensor(image, overexposed, sample.sensor, rng, _target_region(mask))
         t3 = time.perf_counter()
         self.timings["render"] += t1 - t0
         self.timings["remap"] += t2 - t1
@@ -174,6 +173,19 @@ class TangoRenderer:
             out[roi] = cv2.remap(pixels, m.map1[roi], m.map2[roi], cv2.INTER_LINEAR,
                                  borderMode=cv2.BORDER_CONSTANT)  # fmt: skip
         return out
+
+
+TARGET_MARGIN_PX = 8
+"""The target's signal region: its mask's box widened by this (defocus, bilinear spread)."""
+
+
+def _target_region(mask: np.ndarray) -> tuple[slice, slice]:
+    """Rows and columns of the mask's bounding box plus :data:`TARGET_MARGIN_PX`."""
+    import cv2
+
+    x, y, w, h = cv2.boundingRect(mask)
+    box = (slice(y, y + h), slice(x, x + w))
+    return grow(box, (TARGET_MARGIN_PX, TARGET_MARGIN_PX), mask.shape)
 
 
 def configure_worker_threads() -> None:

@@ -5,8 +5,8 @@ Applied after the lens (:mod:`paidvit.synth.optics`), in output pixels, in this 
 1. **blooming** — the charge of over-exposed pixels spills along their sensor column
    (a vertical streak whose length grows with the over-exposure);
 2. **shot noise** — photon noise, Gaussian with variance ``shot_noise · x`` for a signal
-   of ``x`` grey levels, wherever light reaches the sensor (the spacecraft's region, or
-   the whole frame when the lens spreads stray light over it);
+   of ``x`` grey levels, on the target's region (its mask's box with a margin; the dim
+   stray light elsewhere gets none, a simplification that keeps the cost per image);
 3. **contrast** — ``gain · x + black_level``;
 4. **read noise** (Gaussian, σ = ``noise_sigma``) and **column fixed-pattern noise**
    (one offset per sensor column, the same in every image of a size, scaled by
@@ -114,8 +114,8 @@ def apply_sensor(
         overexposed: ``(H, W)`` uint8 radiance above full scale, ``/ BLOOM_RANGE``.
         effects: this image's sensor parameters.
         rng: the image's generator (noise).
-        region: ``(rows, cols)`` outside which no light reaches the sensor (None:
-            anywhere).
+        region: ``(rows, cols)`` of the target's signal: blooming and shot noise act there
+            (None: the whole frame).
     """
     import cv2
 

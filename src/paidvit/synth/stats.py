@@ -40,6 +40,8 @@ from ..constants import SATURATED_GREY_LEVEL
 RING_INNER_FRAC, RING_OUTER_FRAC = 0.004, 0.02
 """The background ring: outside the mask dilated by 0.4 % and within 2 % of the image
 width (1920 px: 8–38 px) *(choice)*."""
+RING_GRID_PX = 480
+"""The ring is sampled on a grid of every ``width // 480``-th pixel (1920 px: every 4th)."""
 SEEN_RADIUS_FRAC = 0.005
 """Spacecraft pixels within 0.5 % of the image width (at least 1.5 px) of a keypoint."""
 SEEN_MIN_GREY = 10.0
@@ -67,18 +69,20 @@ def _at_least(x: np.ndarray, level: int) -> np.ndarray:
     return cv2.threshold(x, level - 1, 255, cv2.THRESH_BINARY)[1]
 
 
-def _ring_pixels(fg: np.ndarray, image: np.ndarray) -> np.ndarray:
-    """The grey levels of the background ring around the target (module docstring)."""
+def _ring_pixels(fg: np.ndarray, image: np.ndarray, box: tuple[int, int, int, int]):
+    """The grey levels of the background ring around the target (module docstring), on a
+    grid of every ``step``-th pixel (``step = width // 480``, at least 1)."""
     import cv2
 
     h, w = fg.shape
+    step = max(1, w // RING_GRID_PX)
     inner = max(1, round(RING_INNER_FRAC * w))
     outer = max(inner + 2, round(RING_OUTER_FRAC * w))
-    x, y, bw, bh = cv2.boundingRect(fg)
-    rows = slice(max(y - outer, 0), min(y + bh + outer, h))
-    cols = slice(max(x - outer, 0), min(x + bw + outer, w))
+    x, y, bw, bh = box
+    rows = slice(max(y - outer, 0), min(y + bh + outer, h), step)
+    cols = slice(max(x - outer, 0), min(x + bw + outer, w), step)
     distance = cv2.distanceTransform(cv2.bitwise_not(fg[rows, cols]), cv2.DIST_L2, 3)
-    ring = (distance > inner) & (distance <= outer)
+    ring = (distance * step > inner) & (distance * step <= outer)
     return image[rows, cols][ring]
 
 
@@ -118,7 +122,12 @@ def image_counts(
 
     fg = _at_least(mask, 128)
     foreground = cv2.countNonZero(fg)
-    ring_pixels = _ring_pixels(fg, image) if foreground else np.zeros(0, np.uint8)
+    foreground_sum, ring_pixels = 0, np.zeros(0, np.uint8)
+    if foreground:
+        x, y, bw, bh = box = cv2.boundingRect(fg)
+        target = (slice(y, y + bh), slice(x, x + bw))
+        foreground_sum = round(cv2.mean(image[target], mask=fg[target])[0] * foreground)
+        ring_pixels = _ring_pixels(fg, image, box)
     visible = np.zeros(0, bool) if keypoints_visible is None else np.asarray(keypoints_visible)
     return ImageCounts(
         pixels=int(image.size),
@@ -126,7 +135,7 @@ def image_counts(
         saturated=cv2.countNonZero(_at_least(image, SATURATED_GREY_LEVEL)),
         foreground=foreground,
         shadowed=cv2.countNonZero(cv2.bitwise_and(fg, _at_least(unlit, 128))),
-        foreground_sum=round(cv2.mean(image, mask=fg)[0] * foreground) if foreground else 0,
+        foreground_sum=foreground_sum,
         ring=int(ring_pixels.size),
         ring_sum=int(ring_pixels.sum(dtype=np.int64)),
         keypoints_visible=int(visible.sum()),
