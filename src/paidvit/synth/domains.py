@@ -238,7 +238,8 @@ def _earth(rng: np.random.Generator) -> Earth:
 
 
 def _front_lit_direction(rng: np.random.Generator, max_z: float = 0.3) -> np.ndarray:
-    """A uniform direction with ``z <= max_z``: the light at most ~17° behind the target."""
+    """A uniform direction with ``z <= max_z`` (0.3: the light at most ~17° behind the
+    target; 0: on the camera's side of it)."""
     while True:
         d = random_direction(rng)
         if d[2] <= max_z:

@@ -26,9 +26,10 @@ import numpy as np
 from ..errors import UserError
 from . import shaders
 from .camera import CameraModel, distortion_remap, gl_projection
-from .domains import Environment, Lighting
-from .materials import RADIATOR_BOX_M, CellPattern, MaterialSet
-from .tango import BOUNDING_CENTER_M, BOUNDING_RADIUS_M, Material, build_tango_mesh
+from .domains import Lighting
+from .gl_spacecraft import TEXTURE_UNITS, SpacecraftProgram, gl_matrix
+from .materials import MaterialSet
+from .tango import BOUNDING_CENTER_M, BOUNDING_RADIUS_M, build_tango_mesh
 from .textures import crinkle_slopes, earth_albedo, wrinkle_slopes
 
 log = logging.getLogger(__name__)
@@ -83,11 +84,6 @@ def gl_context() -> Any:
     return create_gl_context()
 
 
-def _mat(M: np.ndarray) -> bytes:
-    """A matrix as GLSL's column-major float32 bytes."""
-    return np.ascontiguousarray(M.T, dtype=np.float32).tobytes()
-
-
 def light_matrix(R_cam_obj: np.ndarray, t_cam_obj: np.ndarray, key_dir: np.ndarray) -> np.ndarray:
     """``(4, 4)`` camera frame → orthographic clip space of the key light's shadow map.
 
@@ -124,8 +120,13 @@ class GLScene:
         w, h = self.remap.render_size
         vbo = ctx.buffer(build_tango_mesh().interleaved().tobytes())
         names = ("in_axis", "in_radial", "in_radius", "in_normal", "in_material")
-        self.prog = ctx.program(shaders.SPACECRAFT_VERTEX, shaders.SPACECRAFT_FRAGMENT)
-        self.vao = ctx.vertex_array(self.prog, [(vbo, "3f 3f 1f 3f 1f", *names)])
+        projection = gl_projection(self.remap.K_render, (w, h), NEAR_M, FAR_M)
+        self.spacecraft = {  # by MaterialSet.is_mockup
+            mockup: SpacecraftProgram(
+                ctx, vbo, mockup, projection, MIN_ROD_RADIUS_PX / self.focal_px
+            )
+            for mockup in (False, True)
+        }
         self.shadow_prog = ctx.program(shaders.SHADOW_VERTEX, shaders.SHADOW_FRAGMENT)
         self.shadow_vao = ctx.vertex_array(self.shadow_prog, [(vbo, "3f 3f 1f 16x", *names[:3])])
         self.earth_prog = ctx.program(shaders.FULLSCREEN_VERTEX, shaders.EARTH_FRAGMENT)
@@ -136,7 +137,6 @@ class GLScene:
         self.earth_tex = self._texture(earth_albedo(), 1)
         self.wrinkle_tex = self._texture(wrinkle_slopes(), 2)
         self.crinkle_tex = self._texture(crinkle_slopes(), 2)
-        self._materials: MaterialSet | None = None
         small = (math.ceil(w / EARTH_DOWNSCALE), math.ceil(h / EARTH_DOWNSCALE))
         self.background_tex = ctx.texture(small, 2)
         self.background_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -166,13 +166,6 @@ class GLScene:
         return self._shadow_fbos[side]
 
     def _set_static_uniforms(self, w: int, h: int, small: tuple[int, int]) -> None:
-        self.prog["u_wrinkle_tex"].value = 0
-        self.prog["u_shadow_map"].value = 1
-        self.prog["u_crinkle_tex"].value = 4
-        (y0, z0), (y1, z1) = RADIATOR_BOX_M
-        self.prog["u_rad_box"].value = (y0, z0, y1, z1)
-        self.prog["u_proj"].write(_mat(gl_projection(self.remap.K_render, (w, h), NEAR_M, FAR_M)))
-        self.prog["u_min_radius_per_m"].value = MIN_ROD_RADIUS_PX / self.focal_px
         K = self.remap.K_render
         self.earth_prog["u_K"].value = (K[0, 0], K[1, 1], K[0, 2], K[1, 2])
         self.earth_prog["u_downscale"].value = float(EARTH_DOWNSCALE)
@@ -202,14 +195,15 @@ class GLScene:
             raise ValueError("a region of interest needs a black background (no Earth)")
         ctx = self.ctx
         L = light_matrix(R, t, light.key_dir)
-        for prog in (self.prog, self.shadow_prog):
-            prog["u_R"].write(_mat(R))
-            prog["u_t"].value = tuple(t)
+        spacecraft = self.spacecraft[materials.is_mockup]
+        spacecraft.set_pose(R, t)
+        self.shadow_prog["u_R"].write(gl_matrix(R))
+        self.shadow_prog["u_t"].value = tuple(t)
         ctx.disable(moderngl.CULL_FACE)
         shadow_tex, shadow_fbo = self._shadow_target(shadow_map_size(t[2], self.focal_px))
         if light.shadows:
             ctx.enable(moderngl.DEPTH_TEST)
-            self.shadow_prog["u_light"].write(_mat(L))
+            self.shadow_prog["u_light"].write(gl_matrix(L))
             shadow_fbo.use()
             shadow_fbo.clear(depth=1.0)
             ctx.polygon_offset = (2.0, 4.0)
@@ -220,17 +214,15 @@ class GLScene:
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=viewport)
         if light.earth is not None:
             self._draw_earth(light)
-        self._set_lighting(L, light)
-        self._set_environment(light.environment)
-        self._set_beam(R, t, light)
-        self._set_materials(materials)
-        self.wrinkle_tex.use(0)
-        shadow_tex.use(1)
-        self.crinkle_tex.use(4)
+        spacecraft.set_lighting(R, t, L, light)
+        spacecraft.set_materials(materials)
+        self.wrinkle_tex.use(TEXTURE_UNITS["u_wrinkle_tex"])
+        shadow_tex.use(TEXTURE_UNITS["u_shadow_map"])
+        self.crinkle_tex.use(TEXTURE_UNITS["u_crinkle_tex"])
         ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.front_face = "cw"  # the projection mirrors y (see gl_projection)
         ctx.scissor = viewport
-        self.vao.render(moderngl.TRIANGLES)
+        spacecraft.vao.render(moderngl.TRIANGLES)
         ctx.scissor = None
         self._read(roi)
         return self.pixels
@@ -254,7 +246,7 @@ class GLScene:
 
         p = self.earth_prog
         p["u_centre"].value = tuple(light.earth.centre)
-        p["u_earth_rot"].write(_mat(light.earth.rotation))
+        p["u_earth_rot"].write(gl_matrix(light.earth.rotation))
         p["u_sun_dir"].value = tuple(light.key_dir)
         p["u_sun"].value = EARTH_SUN_SCALE * light.key_intensity
         self.ctx.disable(moderngl.DEPTH_TEST)
@@ -264,79 +256,6 @@ class GLScene:
         self.fbo.use()
         self.background_tex.use(3)
         self.upsample_vao.render(moderngl.TRIANGLES, vertices=3)
-
-    def _set_lighting(self, L: np.ndarray, light: Lighting) -> None:
-        p = self.prog
-        p["u_light"].write(_mat(L))
-        p["u_shadows"].value = bool(light.shadows)
-        p["u_key_dir"].value = tuple(light.key_dir)
-        p["u_key"].value = light.key_intensity
-        p["u_fill_dir"].write(np.asarray(light.fill_dirs, np.float32).tobytes())
-        p["u_fill"].value = list(light.fill_intensity)
-        p["u_n_fill"].value = int(np.count_nonzero(light.fill_intensity))
-        p["u_ambient"].value = light.ambient
-        p["u_spec_gain"].value = light.specular_gain
-        p["u_shininess_scale"].value = light.shininess_scale
-
-    def _set_materials(self, materials: MaterialSet) -> None:
-        if materials is self._materials:
-            return
-        p = self.prog
-        mats = [materials.params[m] for m in Material]
-        p["u_albedo"].value = [m.albedo for m in mats]
-        p["u_spec"].value = [m.specular for m in mats]
-        p["u_shininess"].value = [m.shininess for m in mats]
-        p["u_wrinkle"].value = [m.wrinkle for m in mats]
-        p["u_mirror"].value = [m.mirror for m in mats]
-        p["u_mockup"].value = materials.is_mockup
-        p["u_crinkle"].value = materials.crinkle
-        p["u_crinkle_period"].value = materials.crinkle_period_m
-        p["u_anisotropy"].value = materials.anisotropy
-        if materials.cells is not None:
-            p["u_cells"].value, p["u_cells_look"].value = _pattern(materials.cells)
-        if materials.radiator is not None:
-            rad, pattern = materials.radiator
-            p["u_rad"].value = (rad.albedo, rad.specular, rad.shininess, rad.mirror)
-            p["u_rad_cells"].value, p["u_rad_look"].value = _pattern(pattern)
-        self._materials = materials
-
-    def _set_environment(self, env: Environment | None) -> None:
-        p = self.prog
-        if env is None:
-            p["u_n_env"].value = 0
-            p["u_room"].value = (0.0, 0.0)
-            return
-        n = len(env.lobe_radiance)
-        outer = np.cos(np.deg2rad(env.lobe_radius_deg + env.lobe_edge_deg))
-        inner = np.cos(np.deg2rad(np.maximum(env.lobe_radius_deg - env.lobe_edge_deg, 0.0)))
-        padded = np.zeros((shaders.N_ENV, 3), np.float32)
-        padded[:n] = env.lobe_dirs
-        p["u_env_dir"].write(padded.tobytes())
-        cosines = np.zeros((shaders.N_ENV, 2), np.float32)
-        cosines[:n] = np.stack((outer, inner), axis=1)
-        p["u_env_cos"].write(cosines.tobytes())
-        radiance = np.zeros(shaders.N_ENV, np.float32)
-        radiance[:n] = env.lobe_radiance
-        p["u_env_radiance"].write(radiance.tobytes())
-        p["u_n_env"].value = n
-        p["u_env_key_lobe"].value = bool(env.key_lobe)
-        p["u_room_dir"].value = tuple(env.room_dir)
-        p["u_room"].value = tuple(env.room_radiance)
-
-    def _set_beam(self, R: np.ndarray, t: np.ndarray, light: Lighting) -> None:
-        beam = light.beam
-        if beam is None:
-            self.prog["u_beam"].value = (0.0, 0.0)
-            return
-        centre = R @ np.asarray(BOUNDING_CENTER_M) + t + beam.offset_m
-        self.prog["u_beam_centre"].value = tuple(centre)
-        self.prog["u_beam"].value = (beam.radius_m, beam.edge_m)
-
-
-def _pattern(cells: CellPattern) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """The two shader vectors of a tile pattern: (pitch, gaps), (gap look, jitter)."""
-    pitch_gap = (*cells.cell_m, *cells.gap)
-    return pitch_gap, (cells.gap_albedo, cells.gap_specular, cells.shade_jitter)
 
 
 @lru_cache(maxsize=4)

@@ -137,10 +137,11 @@ void main() {
 """
 )
 
-SPACECRAFT_FRAGMENT = f"""
+_SPACECRAFT_FRAGMENT = f"""
 #version 330
 #define N_FILL {N_FILL}
 #define N_ENV {N_ENV}
+%(defines)s
 uniform mat3 u_R;
 uniform mat4 u_light;
 uniform bool u_shadows;
@@ -156,22 +157,24 @@ uniform float u_albedo[{N_MATERIALS}];
 uniform float u_spec[{N_MATERIALS}];
 uniform float u_shininess[{N_MATERIALS}];
 uniform float u_wrinkle[{N_MATERIALS}];
-uniform float u_mirror[{N_MATERIALS}];  // environment reflectance at normal incidence
 uniform sampler2D u_wrinkle_tex;     // RG8: height-field slopes, tileable
 uniform sampler2DShadow u_shadow_map;
-// the mock-up material set (u_mockup false: the CAD set, shaded exactly as it always was)
-uniform bool u_mockup;
+// the key light's beam (u_beam.x <= 0: unlimited)
+uniform vec3 u_beam_centre;          // a point on the beam axis, camera frame
+uniform vec2 u_beam;                 // radius, soft-edge width (m)
+#ifdef MOCKUP
+uniform float u_mirror[{N_MATERIALS}];  // environment reflectance at normal incidence
 uniform sampler2D u_crinkle_tex;     // RG8: facet slopes of crinkled foil, tileable
 uniform float u_crinkle;             // facet-normal strength
 uniform float u_crinkle_period;      // metres per texture tile
-uniform float u_anisotropy;          // MLI highlight exponent ratio across / along the folds
+uniform float u_anisotropy;          // MLI highlight exponent ratio along / across the folds
 uniform vec4 u_cells;                // solar cells: pitch x, y (m), gap fraction x, y
 uniform vec3 u_cells_look;           // gap albedo, gap specular, tile shade jitter
 uniform vec4 u_rad_box;              // radiator area on the ±x sides: y0, z0, y1, z1 (m)
 uniform vec4 u_rad;                  // radiator tiles: albedo, specular, shininess, mirror
 uniform vec4 u_rad_cells;            // their pitch x, y (m), gap fraction x, y
 uniform vec3 u_rad_look;             // gap albedo, gap specular, tile shade jitter
-// what mirror-like surfaces reflect (u_n_env = 0 and zero room: nothing)
+// what mirror-like surfaces reflect
 uniform int u_n_env;
 uniform vec3 u_env_dir[N_ENV];
 uniform vec2 u_env_cos[N_ENV];       // cos of (radius + edge), cos of (radius - edge)
@@ -179,9 +182,7 @@ uniform float u_env_radiance[N_ENV];
 uniform bool u_env_key_lobe;         // lobe 0 is the key light (shadowed like it)
 uniform vec3 u_room_dir;
 uniform vec2 u_room;                 // room radiance on its dark and its bright side
-// the key light's beam (u_beam.x <= 0: unlimited)
-uniform vec3 u_beam_centre;          // a point on the beam axis, camera frame
-uniform vec2 u_beam;                 // radius, soft-edge width (m)
+#endif
 in vec3 v_pos;
 in vec3 v_pos_obj;
 in vec3 v_normal_obj;
@@ -195,8 +196,12 @@ vec2 face_uv(vec3 p, vec3 n) {{
     return p.xy;
 }}
 
+vec3 any_tangent(vec3 n) {{
+    return normalize(cross(n, abs(n.z) < 0.9 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
+}}
+
 vec3 slope_normal(vec3 n, vec2 slope, float amount) {{
-    vec3 t = normalize(cross(n, abs(n.z) < 0.9 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 t = any_tangent(n);
     vec3 b = cross(n, t);
     return normalize(n + amount * (slope.x * t + slope.y * b));
 }}
@@ -205,38 +210,6 @@ vec3 perturbed_normal(vec3 n, float amount) {{
     if (amount <= 0.0) return n;
     vec2 slope = texture(u_wrinkle_tex, face_uv(v_pos_obj, n) * 1.3).rg * 2.0 - 1.0;
     return slope_normal(n, slope, amount);
-}}
-
-vec3 crinkled_normal(vec3 n, vec3 n_face) {{
-    vec2 uv = face_uv(v_pos_obj, n_face) / u_crinkle_period;
-    vec2 slope = texture(u_crinkle_tex, uv).rg * 2.0 - 1.0;
-    return slope_normal(n, slope, u_crinkle);
-}}
-
-float solar_grid(vec3 p) {{
-    // 1 on the bright interconnect lines between 40 mm x 62 mm cells, else 0
-    vec2 cell = fract(p.xy / vec2(0.040, 0.062));
-    vec2 line = step(cell, vec2(0.06, 0.04)) + step(vec2(0.97, 0.98), cell);
-    return clamp(line.x + line.y, 0.0, 1.0);
-}}
-
-float tile_shade(vec2 tile) {{
-    return fract(sin(dot(tile, vec2(12.9898, 78.233))) * 43758.5453) * 2.0 - 1.0;
-}}
-
-void tiles(vec2 p, vec4 cells, vec3 look, inout float albedo, inout float spec) {{
-    // a grid of tiles of pitch cells.xy with gaps of fraction cells.zw, shades varying
-    vec2 q = p / cells.xy;
-    vec2 f = fract(q);
-    vec2 g = step(f, 0.5 * cells.zw) + step(1.0 - 0.5 * cells.zw, f);
-    float gap = clamp(g.x + g.y, 0.0, 1.0);
-    albedo = mix(albedo * (1.0 + look.z * tile_shade(floor(q))), look.x, gap);
-    spec = mix(spec, look.y, gap);
-}}
-
-bool on_radiator(vec3 p, vec3 n) {{
-    return abs(n.x) > 0.5 && p.y > u_rad_box.x && p.z > u_rad_box.y
-        && p.y < u_rad_box.z && p.z < u_rad_box.w;
 }}
 
 float key_visibility(vec3 n) {{
@@ -261,22 +234,46 @@ float blinn_phong(vec3 n, vec3 v, vec3 l, float spec, float shin) {{
     return spec * pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) / 25.0;
 }}
 
-float anisotropic_phong(vec3 n, vec3 v, vec3 l, float spec, float shin, vec3 fold) {{
-    // Ashikhmin-Shirley lobe: exponent shin * a along the folds, shin / a across them
+#ifdef MOCKUP
+vec3 crinkled_normal(vec3 n, vec3 n_face, float amount) {{
+    vec2 uv = face_uv(v_pos_obj, n_face) / u_crinkle_period;
+    vec2 slope = texture(u_crinkle_tex, uv).rg * 2.0 - 1.0;
+    return slope_normal(n, slope, amount);
+}}
+
+float tile_shade(vec2 tile) {{
+    return fract(sin(dot(tile, vec2(12.9898, 78.233))) * 43758.5453) * 2.0 - 1.0;
+}}
+
+void tiles(vec2 p, vec4 cells, vec3 look, inout float albedo, inout float spec) {{
+    // a grid of tiles of pitch cells.xy with gaps of fraction cells.zw, shades varying
+    vec2 q = p / cells.xy;
+    vec2 f = fract(q);
+    vec2 g = step(f, 0.5 * cells.zw) + step(1.0 - 0.5 * cells.zw, f);
+    float gap = clamp(g.x + g.y, 0.0, 1.0);
+    albedo = mix(albedo * (1.0 + look.z * tile_shade(floor(q))), look.x, gap);
+    spec = mix(spec, look.y, gap);
+}}
+
+bool on_radiator(vec3 p, vec3 n) {{
+    return abs(n.x) > 0.5 && p.y > u_rad_box.x && p.z > u_rad_box.y
+        && p.y < u_rad_box.z && p.z < u_rad_box.w;
+}}
+
+float anisotropic_phong(vec3 n, vec3 v, vec3 l, float spec, float shin, float a, vec3 fold) {{
+    // Ashikhmin-Shirley lobe: exponent shin * a along the fold direction, shin / a across
+    // it; a = 1 is exactly the Blinn-Phong lobe (then any tangent will do)
     float nl = dot(n, l);
     if (nl <= 0.0) return 0.0;
     vec3 h = normalize(l + v);
-    vec3 t = normalize(fold - n * dot(fold, n));
+    vec3 t = fold - n * dot(fold, n);
+    t = dot(t, t) > 1e-6 ? normalize(t) : any_tangent(n);
     vec3 b = cross(n, t);
-    float nu = shin * u_anisotropy, nv = shin / u_anisotropy;
+    float nu = shin * a, nv = shin / a;
     float nh = max(dot(n, h), 0.0);
-    float e = (nu * dot(h, t) * dot(h, t) + nv * dot(h, b) * dot(h, b)) / max(1.0 - nh * nh, 1e-6);
+    float ht = dot(h, t), hb = dot(h, b);
+    float e = (nu * ht * ht + nv * hb * hb) / max(1.0 - nh * nh, 1e-6);
     return spec * pow(nh, e) * sqrt((nu + 8.0) * (nv + 8.0)) / 25.0;
-}}
-
-float lobe(vec3 n, vec3 v, vec3 l, float spec, float shin, vec3 fold) {{
-    if (dot(fold, fold) > 0.0) return anisotropic_phong(n, v, l, spec, shin, fold);
-    return blinn_phong(n, v, l, spec, shin);
 }}
 
 float environment(vec3 r, float key_vis) {{
@@ -289,60 +286,88 @@ float environment(vec3 r, float key_vis) {{
     return radiance;
 }}
 
+#define LOBE(l) anisotropic_phong(n, v, l, spec, shin, aniso, fold_cam)
+#else
+float solar_grid(vec3 p) {{
+    // 1 on the bright interconnect lines between 40 mm x 62 mm cells, else 0
+    vec2 cell = fract(p.xy / vec2(0.040, 0.062));
+    vec2 line = step(cell, vec2(0.06, 0.04)) + step(vec2(0.97, 0.98), cell);
+    return clamp(line.x + line.y, 0.0, 1.0);
+}}
+#define LOBE(l) blinn_phong(n, v, l, spec, shin)
+#endif
+
 void main() {{
     int m = v_material;
     float albedo = u_albedo[m];
     float spec = u_spec[m] * u_spec_gain;
     float shin = max(u_shininess[m] * u_shininess_scale, 1.0);
     float wrinkle = u_wrinkle[m];
-    float mirror = u_mirror[m];
     vec3 n_obj = normalize(v_normal_obj);
+#ifdef MOCKUP
+    // one code path for every material (llvmpipe runs both sides of a branch)
+    float mirror = u_mirror[m];
     vec3 n_face = n_obj;
-    vec3 fold = vec3(0.0);             // MLI fold direction (body frame); 0: isotropic
-    bool foil = false;
-    if (u_mockup) {{
-        if (m == 1 && n_obj.z > 0.5) {{
-            tiles(v_pos_obj.xy, u_cells, u_cells_look, albedo, spec);
-        }} else if (m == 0 && on_radiator(v_pos_obj, n_obj)) {{
-            albedo = u_rad.x;
-            spec = u_rad.y * u_spec_gain;
-            shin = u_rad.z;
-            mirror = u_rad.w;
-            wrinkle = 0.0;
-            tiles(v_pos_obj.yz, u_rad_cells, u_rad_look, albedo, spec);
-        }} else if (m == 0) {{
-            foil = true;
-            fold = abs(n_obj.x) > 0.5 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
-        }}
-    }} else if (m == 1 && n_obj.z > 0.5) {{
+    bool cells = m == 1 && n_obj.z > 0.5;
+    bool radiator = m == 0 && on_radiator(v_pos_obj, n_obj);
+    bool foil = m == 0 && !radiator;
+    if (radiator) {{
+        albedo = u_rad.x;
+        spec = u_rad.y * u_spec_gain;
+        shin = u_rad.z;
+        mirror = u_rad.w;
+        wrinkle = 0.0;
+    }}
+    if (cells || radiator) {{
+        tiles(cells ? v_pos_obj.xy : v_pos_obj.yz, cells ? u_cells : u_rad_cells,
+              cells ? u_cells_look : u_rad_look, albedo, spec);
+    }}
+    float aniso = foil ? u_anisotropy : 1.0;
+    // MLI folds run along body y on the ±x sides, along body x elsewhere
+    vec3 fold = abs(n_obj.x) > 0.5 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
+#else
+    if (m == 1 && n_obj.z > 0.5) {{
         float grid = solar_grid(v_pos_obj);
         albedo = mix(albedo, 0.55, grid);
         spec = mix(spec, 0.2, grid);
     }}
+#endif
     n_obj = perturbed_normal(n_obj, wrinkle);
-    if (foil) n_obj = crinkled_normal(n_obj, n_face);
+#ifdef MOCKUP
+    n_obj = crinkled_normal(n_obj, n_face, foil ? u_crinkle : 0.0);
+    vec3 fold_cam = u_R * fold;
+#endif
     vec3 n = normalize(u_R * n_obj);
     vec3 v = normalize(-v_pos);
     if (dot(n, v) < 0.0) n = -n;
     vec3 n_geo = normalize(u_R * normalize(v_normal_obj));
     if (dot(n_geo, v) < 0.0) n_geo = -n_geo;
-    vec3 fold_cam = u_R * fold;
     float vis = key_visibility(n_geo) * key_beam();
     float direct = u_key * vis * max(dot(n, u_key_dir), 0.0);
-    float radiance = u_ambient * albedo + albedo * direct
-                     + u_key * vis * lobe(n, v, u_key_dir, spec, shin, fold_cam);
+    float radiance = u_ambient * albedo + albedo * direct + u_key * vis * LOBE(u_key_dir);
     for (int i = 0; i < u_n_fill; ++i) {{
         float irradiance = u_fill[i] * max(dot(n, u_fill_dir[i]), 0.0);
         direct += irradiance;
-        radiance += albedo * irradiance
-                    + u_fill[i] * lobe(n, v, u_fill_dir[i], spec, shin, fold_cam);
+        radiance += albedo * irradiance + u_fill[i] * LOBE(u_fill_dir[i]);
     }}
+#ifdef MOCKUP
     if (mirror > 0.0) {{
         float fresnel = mirror + (1.0 - mirror) * pow(1.0 - max(dot(n, v), 0.0), 5.0);
         radiance += fresnel * environment(reflect(-v, n), vis);
     }}
+#endif
     float unlit = direct < 1e-4 ? 1.0 : 0.0;  // no light reaches this point directly
     float e = radiance;
     f_color = vec4(clamp(e, 0.0, 1.0), clamp((e - 1.0) / {BLOOM_RANGE}, 0.0, 1.0), 1.0, unlit);
 }}
 """
+
+
+def spacecraft_fragment(mockup: bool) -> str:
+    """The spacecraft's fragment shader for the CAD (synthetic) or the mock-up material set.
+
+    Two programs rather than one with a switch: llvmpipe runs both sides of a branch, so
+    the CAD program carries none of the mock-up's shading (crinkle facets, tile patterns,
+    anisotropic highlights, environment reflections) and costs what it always did.
+    """
+    return _SPACECRAFT_FRAGMENT % {"defines": "#define MOCKUP 1" if mockup else ""}
