@@ -326,6 +326,12 @@ LAMP_OFF_AXIS_DEG = (24.0, 40.0)
 """Never in the field of view (half-diagonal 20.5°), close enough to flare."""
 
 
+BEAM_RADIUS_M = (0.15, 0.45)
+BEAM_OFFSET_M = (0.1, 0.35)
+"""The sunlamp beam's core radius and the distance of its axis from the body's centre
+*(choice)*: the beam covers part of the 0.74 m × 0.77 m panel."""
+
+
 def _lamp_direction(rng: np.random.Generator) -> np.ndarray:
     """The lamp: against it in :data:`AGAINST_THE_LAMP` of the images, else on the camera's
     side of the target (so that what the camera sees of the target can be lit)."""
@@ -352,8 +358,10 @@ def _sunlamp(rng: np.random.Generator) -> DomainSample:
         room_radiance=(0.0, rng.uniform(0.0, 0.008)),
         key_lobe=True,
     )
-    offset = random_direction(rng) * rng.uniform(0.1, 0.35)
-    beam = Beam(offset_m=offset, radius_m=rng.uniform(0.15, 0.45), edge_m=rng.uniform(0.05, 0.15))
+    offset = random_direction(rng) * rng.uniform(*BEAM_OFFSET_M)
+    beam = Beam(
+        offset_m=offset, radius_m=rng.uniform(*BEAM_RADIUS_M), edge_m=rng.uniform(0.05, 0.15)
+    )
     fill_dirs, fill = _fills([], [])
     light = Lighting(
         key_dir=key,
