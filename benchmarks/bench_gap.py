@@ -169,8 +169,7 @@ def gap_markdown(result: dict[str, Any]) -> str:
         + ".",
         f"Machine: {m['cpu']} ({m['available_cores']} cores), torch {m['torch']}, git {m['git']}; "
         f"{m['date_utc']}; load average at the start {m['load_average_start']}. Training "
-        "seconds per run: "
-        + ", ".join(f"{r['stage']}-seed{r['seed']} {r['train_seconds']:.0f} s" for r in rows),
+        f"seconds per run: {bench_shift.training_seconds(rows)}",
         f"Command: `{result['command']}`",
     ]
     return "\n".join(text)

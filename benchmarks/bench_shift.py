@@ -25,8 +25,10 @@ illumination shift" section of ``docs/benchmarks.md`` (pending runs listed as su
 ``--rerender-hil`` re-renders the lightbox and sunlamp splits of ``OUT/data`` with the
 current generator (same seed and poses; the synthetic training and validation images,
 and so the trained runs, stay): after a change to the HIL domains, the same runs are
-evaluated on the new images. ``--tiny`` is the CI smoke setting: the demo's smoke
-dataset and model, 2 steps.
+evaluated on the new images. ``--finished-only`` trains nothing: it evaluates the
+finished runs and lists the others (unfinished or never started) as pending, so the
+tables can be written while other runs still train. ``--tiny`` is the CI smoke setting:
+the demo's smoke dataset and model, 2 steps.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ def stage_switches(stage: str) -> tuple[str, ...]:
     return tuple(f"{k}={_yaml_value(v)}" for k, v in sorted(target.items()) if g3.get(k) != v)
 
 
-def _row(stage: str, seed: int, table: dict[str, Any], seconds: float) -> dict[str, Any]:
+def _row(stage: str, seed: int, table: dict[str, Any], seconds: float | None) -> dict[str, Any]:
     from paidvit.eval.tables import protocol_terms
 
     domains = {}
@@ -95,7 +97,7 @@ def _row(stage: str, seed: int, table: dict[str, Any], seconds: float) -> dict[s
     return {
         "stage": STAGE_LABELS[stage],
         "seed": seed,
-        "train_seconds": round(seconds, 1),
+        "train_seconds": None if seconds is None else round(seconds, 1),
         "domains": domains,
     }
 
@@ -112,8 +114,8 @@ def run_one(recipe, out: Path, stage: str, seed: int, steps: int, device: str) -
     )
     cfg = build_config(recipe, options, steps)
     start = time.perf_counter()
-    train_or_resume(cfg, out / "runs" / name)
-    seconds = time.perf_counter() - start
+    done = train_or_resume(cfg, out / "runs" / name)
+    seconds = None if done == "reused" else time.perf_counter() - start
     evaluation = evaluate_checkpoint(
         out / "runs" / name / "checkpoints" / "last.pt",
         out / "data",
@@ -188,6 +190,15 @@ def budget_line(recipe, cfg, steps: int) -> str:
     )
 
 
+def training_seconds(rows: list[dict[str, Any]]) -> str:
+    """``"G0-seed0 1489 s, …"``; "not recorded" for a reused run whose time was lost."""
+    return ", ".join(
+        f"{r['stage']}-seed{r['seed']} "
+        + ("not recorded" if r["train_seconds"] is None else f"{r['train_seconds']:.0f} s")
+        for r in rows
+    )
+
+
 def markdown(result: dict[str, Any]) -> str:
     """The docs section body: budget, machine, the per-domain table, pending runs."""
     head = [
@@ -255,10 +266,7 @@ def markdown(result: dict[str, Any]) -> str:
         + ".",
         f"Machine: {m['cpu']} ({m['available_cores']} cores), CUDA: {m['cuda'] or 'none'}, "
         f"torch {m['torch']}, git {m['git']}; {m['date_utc']}; load average at the start "
-        f"{m['load_average_start']}. Training seconds per run: "
-        + ", ".join(
-            f"{r['stage']}-seed{r['seed']} {r['train_seconds']:.0f} s" for r in result["rows"]
-        ),
+        f"{m['load_average_start']}. Training seconds per run: {training_seconds(result['rows'])}",
         f"Command: `{result['command']}`",
     ]
     return "\n".join(text)
@@ -325,6 +333,7 @@ def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
 
     from paidvit.demo.dataset import ensure_dataset
     from paidvit.demo.pipeline import RunOptions, build_config
+    from paidvit.demo.runs import run_state
     from paidvit.train.runtime import resolve_device
 
     device_type = resolve_device(args.device).type
@@ -345,17 +354,15 @@ def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
         "rows": [],
         "planned": [f"{STAGE_LABELS[s]}-seed{n}" for s, n in planned],
     }
+    result["pending"] = list(result["planned"])
     for stage, seed in planned:
-        result["pending"] = [
-            p
-            for p in result["planned"]
-            if p not in {f"{r['stage']}-seed{r['seed']}" for r in result["rows"]}
-        ]
+        if args.finished_only and run_state(out / "runs" / f"{stage}-seed{seed}") != "finished":
+            continue  # stays pending
         row = run_one(recipe, out, stage, seed, steps, args.device)
-        if row["train_seconds"] < 1 and (row["stage"], seed) in previous:
-            row["train_seconds"] = previous[(row["stage"], seed)]["train_seconds"]
+        if row["train_seconds"] is None:  # reused: the time of the run that trained it
+            row["train_seconds"] = previous.get((row["stage"], seed), {}).get("train_seconds")
         result["rows"].append(row)
-        result["pending"] = result["pending"][1:]
+        result["pending"].remove(f"{row['stage']}-seed{seed}")
         if "chance" not in result and stage == chance_stage:  # G3's rotation target if run
             result["chance"] = chance_row(out, f"{stage}-seed{seed}", args.device)
         (out / "shift.json").write_text(json.dumps(result, indent=1) + "\n")
@@ -411,6 +418,10 @@ def arguments(description: str, stages: tuple[str, ...] = STAGES) -> argparse.Ar
     parser.add_argument(
         "--rerender-hil", action="store_true",
         help="re-render lightbox and sunlamp with the current generator (runs stay)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--finished-only", action="store_true",
+        help="train nothing: evaluate the finished runs, list the others as pending",
     )  # fmt: skip
     parser.add_argument("--tiny", action="store_true", help="CI smoke setting (seconds)")
     return parser

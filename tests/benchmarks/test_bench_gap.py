@@ -41,3 +41,14 @@ def test_tiny_run_writes_the_gap_and_the_shift_sections(bench, tmp_path):
     assert "Augmentation recovers (1 paired seeds)" in gap_section
     shift = text.split("<!-- bench:shift:start -->")[1].split("<!-- bench:shift:end -->")[0]
     assert "| G3 | 0 |" in shift and "G0 no-aug" not in shift
+    # --finished-only: the finished runs re-evaluated, nothing trained, the rest pending
+    assert gap.main([*argv, "--seeds", "0", "1", "--finished-only"]) == 0
+    again = json.loads((tmp_path / "out" / "shift.json").read_text())
+    assert [r["stage"] for r in again["rows"]] == ["G0 no-aug", "G0", "G3"]
+    assert again["pending"] == ["G0 no-aug-seed1", "G0-seed1", "G3-seed1"]
+    assert not list((tmp_path / "out" / "runs").glob("*-seed1"))
+    assert [r["train_seconds"] for r in again["rows"]] == [
+        r["train_seconds"] for r in result["rows"]
+    ]  # reused runs keep the time of the command that trained them
+    assert None not in [r["train_seconds"] for r in again["rows"]]
+    assert "pending: G0 no-aug-seed1, G0-seed1, G3-seed1" in doc.read_text()
