@@ -90,14 +90,14 @@ def measure(args) -> dict[str, Any]:
     domains = [VALIDATION, *HIL]
     k = args.tta
     rows: dict[str, dict[str, Any]] = {}
-    for tta in (1, k):
+    for tta in dict.fromkeys((1, k)):
         res = evaluate(base, data, out / "eval" / f"base-tta{tta}", domains, tta, args.boxes)
         for d in domains:
             rows.setdefault(d, {})["base" if tta == 1 else f"base + TTA({k})"] = [res[d]]
     for domain in HIL:
         for seed in args.seeds:
             ckpt = adapt_run(base, data, out / f"{domain}-seed{seed}", domain, seed, args)
-            for tta in (1, k):
+            for tta in dict.fromkeys((1, k)):
                 name = f"{domain}-seed{seed}-tta{tta}"
                 res = evaluate(ckpt, data, out / "eval" / name, [VALIDATION, domain], tta,
                                args.boxes)  # fmt: skip
