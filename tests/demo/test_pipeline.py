@@ -38,6 +38,9 @@ def test_demo_writes_run_evaluation_report_and_summary(demo):
         assert set(summary["baselines"][domain]) == {"mean target", "random draw", "box-centre ray"}
         assert summary["model"][domain]["count"] == 4
     assert summary["learning_curve"]["val_E_R_deg_median"][-1]["step"] == 2
+    two_pass = summary["two_pass"]["synthetic/validation"]
+    assert two_pass["count"] == 4 and 0.0 <= two_pass["box_iou_median"] <= 1.0
+    assert (out / "eval" / "two_pass" / "predictions.csv").is_file()
 
 
 def test_the_report_and_the_screen_state_the_pose_distribution_and_baselines(demo):
@@ -48,6 +51,8 @@ def test_the_report_and_the_screen_state_the_pose_distribution_and_baselines(dem
     text = format_result(result)
     assert "chance: random draw" in text and str(result.report) in text
     assert "learning curve (start → end)" in text and "median E_R" in text
+    assert "detector-free (two-pass)" in text and "| own (two-pass) |" in text
+    assert "synthetic/validation, two-pass: median box IoU" in text
     assert (out / "summary.md").read_text().startswith("# paidvit demo-cpu-smoke")
 
 

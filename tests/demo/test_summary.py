@@ -70,3 +70,16 @@ def test_verdict_needs_both_errors_below_every_baseline():
     assert "NOT better than chance" in verdict(_summary(91.0, 0.03), baselines)[1]
     assert not verdict(_summary(85.0, 0.03), baselines)[0]  # below b by less than 10 %
     assert verdict(_summary(80.0, 0.06), baselines)[0]  # more than 10 % below both
+
+
+def test_two_pass_table_and_verdict_against_the_goals():
+    from paidvit.demo.summary import two_pass_markdown, two_pass_verdict
+
+    truth = _summary(20.0, 0.03)
+    own = {**_summary(23.0, 0.04), "box_iou_median": 0.85}
+    table = two_pass_markdown({"synthetic/validation": truth}, {"synthetic/validation": own})
+    assert "| ground truth | – | 20.0 |" in table and "| own (two-pass) | 0.850 | 23.0 |" in table
+    line = two_pass_verdict(truth, own)
+    assert "IoU 0.850 (goal ≥ 0.8: met)" in line and "×1.15" in line and "≤ ×1.2: met" in line
+    worse = two_pass_verdict(truth, {**own, "box_iou_median": 0.5, "E_R_deg_median": 30.0})
+    assert worse.count("NOT met") == 2

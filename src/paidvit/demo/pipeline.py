@@ -5,6 +5,7 @@
     OUT/data/            the synthetic SPEED+-layout dataset (reused when unchanged)
     OUT/run/             the training run folder (checkpoints, metrics.jsonl, TensorBoard)
     OUT/eval/            metrics.json/.md, predictions.csv, report/index.html
+    OUT/eval/two_pass/   the same tables for validation with the model's own boxes
     OUT/summary.json     results, chance baselines, learning curve, phase times
     OUT/summary.md       the same as Markdown
     OUT/paidvit-manifest.json, OUT/paidvit.lock   the folder is the demo's; one run at a time
@@ -77,6 +78,7 @@ class RunResult:
     cfg: Config
     model: dict[str, dict[str, float]]
     baselines: dict[str, dict[str, dict[str, float]]]
+    two_pass: dict[str, dict[str, float]]
     records: list[dict[str, Any]]
     report: Path
     training: str
@@ -230,6 +232,7 @@ def _finish(
         cfg,
         evaluation.model,
         evaluation.baselines,
+        evaluation.two_pass,
         read_metrics(options.out / "run"),
         evaluation.report.resolve(),
         training,
@@ -331,6 +334,7 @@ def result_dict(result: RunResult) -> dict[str, Any]:
         "training": result.training,
         "model": result.model,
         "baselines": result.baselines,
+        "two_pass": result.two_pass,
         "learning_curve": {
             k: None if v is None else [{"step": p.step, "value": p.value} for p in v]
             for k, v in (

@@ -113,6 +113,45 @@ def results_markdown(
     return markdown_table(*results_rows(model, baselines))
 
 
+TWO_PASS_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("box IoU median", "box_iou_median", "{:.3f}"),
+    ("E_R median (°)", "E_R_deg_median", "{:.1f}"),
+    ("e_t median", "e_t_median", "{:.4f}"),
+    ("E_t median (m)", "E_t_m_median", "{:.3f}"),
+    ("score", "score_mean", "{:.3f}"),
+)
+TWO_PASS_IOU_GOAL = 0.8
+TWO_PASS_E_R_RATIO_GOAL = 1.2
+"""Goals of the detector-free pipeline: median box IoU, and median E_R at most this
+multiple of the ground-truth-box one."""
+
+
+def two_pass_markdown(model: Mapping[str, Summary], two_pass: Mapping[str, Summary]) -> str:
+    """Per two-pass domain: the ground-truth-box row and the own-box (two-pass) row."""
+    header = ["domain", "boxes", *(name for name, _, _ in TWO_PASS_COLUMNS)]
+    rows = []
+    for domain, own in two_pass.items():
+        for label, s in (("ground truth", model.get(domain)), ("own (two-pass)", own)):
+            if s is None:
+                continue
+            cells = [fmt.format(s[key]) if key in s else "–" for _, key, fmt in TWO_PASS_COLUMNS]
+            rows.append([domain, label, *cells])
+    return markdown_table(header, rows)
+
+
+def two_pass_verdict(truth: Summary, own: Summary) -> str:
+    """One line: the median box IoU and the two-pass/ground-truth median E_R ratio vs goals."""
+    ratio = own["E_R_deg_median"] / max(truth["E_R_deg_median"], 1e-9)
+    iou = own["box_iou_median"]
+    return (
+        f"median box IoU {iou:.3f} (goal ≥ {TWO_PASS_IOU_GOAL:g}: "
+        f"{'met' if iou >= TWO_PASS_IOU_GOAL else 'NOT met'}); median E_R "
+        f"{own['E_R_deg_median']:.1f}° with its own boxes = ×{ratio:.2f} the "
+        f"ground-truth-box {truth['E_R_deg_median']:.1f}° (goal ≤ ×{TWO_PASS_E_R_RATIO_GOAL:g}: "
+        f"{'met' if ratio <= TWO_PASS_E_R_RATIO_GOAL else 'NOT met'})"
+    )
+
+
 CHANCE_MARGIN = 0.10
 """"Better than chance" needs both medians this fraction below every baseline's."""
 
@@ -162,5 +201,17 @@ def format_result(result: RunResult, markdown: bool = False) -> str:
     ]
     for domain, summary in result.model.items():
         lines.append(f"{domain}: {verdict(summary, result.baselines[domain])[1]}")
+    if result.two_pass:
+        lines += [
+            "",
+            "detector-free (two-pass): pass 1 finds the target's box with the model's own "
+            "mask head on the whole image, pass 2 predicts the pose on the crop around it:",
+            "",
+            two_pass_markdown(result.model, result.two_pass),
+            "",
+        ]
+        for domain, own in result.two_pass.items():
+            if domain in result.model:
+                lines.append(f"{domain}, two-pass: {two_pass_verdict(result.model[domain], own)}")
     lines += ["", f"report: {result.report}"]
     return "\n".join(lines)
