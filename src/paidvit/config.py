@@ -237,6 +237,8 @@ class TrainConfig:
     compile: bool = False
     device: str = text("auto", r"auto|cpu|mps|cuda(:\d+)?", "auto, cpu, mps, cuda or cuda:N")
     val_every_epochs: int = ranged(1, ge=1)
+    val_every_steps: int | None = ranged(None, ge=1)
+    """Also validate (and keep the best checkpoint) every this many steps (the lab's curve)."""
     ckpt_every_steps: int = ranged(500, ge=1)
     log_every_steps: int = ranged(20, ge=1)
     max_steps: int | None = ranged(None, ge=1)

@@ -153,3 +153,13 @@ def test_load_model_from_checkpoint_gives_the_ema_or_raw_weights(reference_run):
     with torch.no_grad():
         out = model(torch.zeros(2, 3, 32, 32))
     assert out.pose.shape == (2, 9) and torch.isfinite(out.pose).all()
+
+
+def test_val_every_steps_validates_between_epoch_ends_once_per_step(tmp_path, speedplus_mini):
+    from paidvit.cli import main
+
+    run = tmp_path / "run"
+    args = train_args(speedplus_mini, run, "--set", "train.val_every_steps=4")
+    assert main(args) == 0  # 2 epochs of 6 steps: validations at 4, 6, 8, 12 (not 12 twice)
+    records = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in records if r["event"] == "val"] == [4, 6, 8, 12]

@@ -5,8 +5,9 @@ objective in float32 → backward (DDP all-reduces the gradients) → clip → o
 of the loss, the terms and two flags (non-finite gradient, stop requested) → update and
 EMA, or skip the update when anything is non-finite. Every ``log_every_steps`` updates
 rank 0 logs the means, every ``ckpt_every_steps`` updates and at each epoch end a
-checkpoint is written, every ``val_every_epochs`` epochs (and at the end) the EMA weights
-are validated and the best checkpoint kept by the validation score.
+checkpoint is written, every ``val_every_epochs`` epochs, every ``val_every_steps``
+updates (when set) and at the end the EMA weights are validated and the best checkpoint
+kept by the validation score.
 """
 
 from __future__ import annotations
@@ -285,7 +286,9 @@ class Trainer:
                 return False
             if tc.max_steps is not None and p.step >= tc.max_steps:
                 return False
-            if finite and p.step % tc.ckpt_every_steps == 0:
+            if finite and tc.val_every_steps and p.step % tc.val_every_steps == 0:
+                self._validate_and_save()
+            elif finite and p.step % tc.ckpt_every_steps == 0:
                 self.save()
         p.epoch, p.batch_in_epoch = p.epoch + 1, 0
         return True
@@ -306,7 +309,8 @@ class Trainer:
                 completed = self._run_epoch(bar, guard)
                 if not completed:
                     break
-                if p.epoch % tc.val_every_epochs == 0 or p.epoch == tc.epochs:
+                validated = self.metrics.get("step") == p.step  # by val_every_steps
+                if (p.epoch % tc.val_every_epochs == 0 or p.epoch == tc.epochs) and not validated:
                     self._validate_and_save()
                 else:
                     self.save()
