@@ -61,3 +61,14 @@ def test_a_short_run_caps_the_ema_decay_so_the_random_init_is_forgotten(tmp_path
     short = build_config(lab, RunOptions(out=tmp_path), 800).train.ema_decay
     long = build_config(lab, RunOptions(out=tmp_path), 20000).train.ema_decay
     assert short == pytest.approx(0.99) and short**800 < 1e-3 and long == 0.998
+
+
+def test_lab_budget_marks_are_validated_steps_at_30_min_and_each_doubling():
+    from paidvit.demo.budget import LabBudget
+
+    budget = LabBudget.from_rate(7200.0, 0.57)  # 2 h at 0.57 s/step
+    assert budget.steps == 12631 and budget.val_every_steps == 1052
+    assert budget.marks() == [(1800.0, 3156), (3600.0, 6312), (7200.0, 12631)]
+    assert all(step % budget.val_every_steps == 0 for _, step in budget.marks()[:-1])
+    assert LabBudget.from_rate(240.0, 0.5).marks() == [(240.0, 480)]  # shorter than 30 min
+    assert [s for s, _ in LabBudget.from_rate(4 * 3600, 1.0).marks()] == [1800, 3600, 7200, 14400]

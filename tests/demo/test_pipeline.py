@@ -91,8 +91,13 @@ def test_lab_trains_for_a_budget_then_reuses_the_finished_run(tmp_path):
     first = run_lab(_options(tmp_path, budget_s=2.0))
     assert first.training == "trained" and first.cfg.train.max_steps >= 1
     assert first.recipe.dataset.poses == "uniform"
+    assert first.budget is not None and first.budget.steps == first.cfg.train.max_steps
+    stored = json.loads((tmp_path / "lab_budget.json").read_text())
+    assert stored["steps"] == first.budget.steps
+    assert "learning curve over the budget" in (tmp_path / "summary.md").read_text()
     again = run_lab(_options(tmp_path, budget_s=99.0))  # a started run keeps its budget
     assert again.training == "reused" and again.cfg.train.max_steps == first.cfg.train.max_steps
+    assert again.budget == first.budget
 
 
 def test_cpu_threads_leave_a_core_per_loader_worker():

@@ -83,3 +83,19 @@ def test_two_pass_table_and_verdict_against_the_goals():
     assert "IoU 0.850 (goal ≥ 0.8: met)" in line and "×1.15" in line and "≤ ×1.2: met" in line
     worse = two_pass_verdict(truth, {**own, "box_iou_median": 0.5, "E_R_deg_median": 30.0})
     assert worse.count("NOT met") == 2
+
+
+def test_budget_curve_reads_the_validation_at_each_mark():
+    from paidvit.demo.budget import LabBudget
+    from paidvit.demo.summary import budget_curve, format_budget_curve
+
+    budget = LabBudget(7200.0, 1.0, 7200)  # validation every 600 steps; marks 1800, 3600, 7200
+    records = [
+        {"event": "val", "step": s, "split": "synthetic/validation", "E_R_deg_median": 100.0 - s / 100,
+         "e_t_median": 0.05}
+        for s in range(600, 3601, 600)
+    ]  # fmt: skip
+    marks = budget_curve(records, budget)
+    assert [(m.step, m.E_R_deg) for m in marks] == [(1800, 82.0), (3600, 64.0), (7200, None)]
+    text = "\n".join(format_budget_curve(marks))
+    assert "30m (step 1800): median E_R 82.0°" in text and "2h (step 7200): not reached" in text

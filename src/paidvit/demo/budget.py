@@ -9,6 +9,7 @@ fixed in the run's config, so a resumed run keeps its schedule.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 from ..errors import UserError
 
@@ -50,3 +51,47 @@ def steps_for_budget(
         raise ValueError(f"seconds_per_step must be positive, got {seconds_per_step}")
     steps = max(min_steps, int(budget_s / seconds_per_step))
     return steps if max_steps is None else min(steps, max_steps)
+
+
+VALIDATE_EVERY_S = 600.0
+"""The lab validates every 10 minutes of its budget (``train.val_every_steps``)."""
+FIRST_MARK_S = 1800.0
+"""The lab's learning curve is printed at 30 min, then at each doubling (60, 120 min, …)."""
+
+
+@dataclass(frozen=True)
+class LabBudget:
+    """A lab run's budget as turned into steps on its first start (``OUT/lab_budget.json``).
+
+    Attributes:
+        budget_s: the training budget in seconds. seconds_per_step: the calibrated rate.
+        steps: the run's optimizer steps, ``⌊budget_s / seconds_per_step⌋``.
+    """
+
+    budget_s: float
+    seconds_per_step: float
+    steps: int
+
+    @classmethod
+    def from_rate(cls, budget_s: float, seconds_per_step: float) -> LabBudget:
+        return cls(budget_s, seconds_per_step, steps_for_budget(budget_s, seconds_per_step))
+
+    @property
+    def val_every_steps(self) -> int:
+        """Steps in :data:`VALIDATE_EVERY_S` of the budget (at least 1)."""
+        return max(1, int(VALIDATE_EVERY_S / self.seconds_per_step))
+
+    def marks(self) -> list[tuple[float, int]]:
+        """``(seconds, step)`` of the learning-curve marks: 30 min and each doubling within
+        the budget (each a multiple of :attr:`val_every_steps`, so validated), then the end."""
+        out, mark = [], FIRST_MARK_S
+        while mark < self.budget_s:
+            step = int(mark / VALIDATE_EVERY_S) * self.val_every_steps
+            if step < self.steps:
+                out.append((mark, step))
+            mark *= 2
+        return [*out, (self.budget_s, self.steps)]
+
+    def to_dict(self) -> dict[str, float]:
+        return {"budget_s": self.budget_s, "seconds_per_step": self.seconds_per_step,
+                "steps": self.steps}  # fmt: skip

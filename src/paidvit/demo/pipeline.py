@@ -28,13 +28,13 @@ from typing import Any, Literal
 
 from ..config import Config, load_config
 from ..errors import UserError
-from ..files import FolderLock, Manifest, write_json, write_text
+from ..files import FolderLock, Manifest, read_json, write_json, write_text
 from ..files.lock import LOCK_NAME
-from .budget import steps_for_budget
+from .budget import LabBudget
 from .dataset import ensure_dataset
 from .recipes import Recipe, recipe_for
 from .runs import read_metrics, run_state, train_or_resume
-from .summary import format_result, learning_curve
+from .summary import budget_curve, format_result, learning_curve
 
 logger = logging.getLogger(__name__)
 
@@ -83,6 +83,8 @@ class RunResult:
     report: Path
     training: str
     seconds: dict[str, float] = field(default_factory=dict)
+    budget: LabBudget | None = None
+    """The lab's budget (learning-curve marks); None for the demo."""
 
 
 SMOKE_OVERRIDES: tuple[str, ...] = (
@@ -182,7 +184,7 @@ def _notes(recipe: Recipe, cfg: Config) -> dict[str, str]:
     }
 
 
-OUT_FILES: tuple[str, ...] = ("summary.json", "summary.md")
+OUT_FILES: tuple[str, ...] = ("summary.json", "summary.md", "lab_budget.json")
 OUT_DIRS: tuple[str, ...] = ("data", "run", "eval")
 
 
@@ -209,7 +211,12 @@ def _claim_out(options: RunOptions, tool: str) -> FolderLock:
 
 
 def _finish(
-    recipe: Recipe, cfg: Config, options: RunOptions, training: str, seconds: dict[str, float]
+    recipe: Recipe,
+    cfg: Config,
+    options: RunOptions,
+    training: str,
+    seconds: dict[str, float],
+    budget: LabBudget | None = None,
 ) -> RunResult:
     """Evaluate the run, write the summary files, return the result."""
     from .evaluate import evaluate_run
@@ -237,6 +244,7 @@ def _finish(
         evaluation.report.resolve(),
         training,
         seconds,
+        budget,
     )
     write_summary(result, options.out)
     return result
@@ -286,8 +294,28 @@ def run_demo(options: RunOptions) -> RunResult:
         return _finish(recipe, cfg, options, training, seconds)
 
 
-def lab_config(recipe: Recipe, options: RunOptions) -> Config:
-    """A new lab run's config (steps from the budget), or the stored one of a started run."""
+BUDGET_FILE = "lab_budget.json"
+"""``OUT/lab_budget.json``: a lab run's budget, calibrated rate and steps (:class:`LabBudget`)."""
+
+
+def _stored_budget(out: Path) -> LabBudget | None:
+    path = out / BUDGET_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = read_json(path, "lab budget")
+        if data is None:  # a run started with --steps: no budget
+            return None
+        return LabBudget(float(data["budget_s"]), float(data["seconds_per_step"]),
+                         int(data["steps"]))  # fmt: skip
+    except (UserError, ValueError, KeyError, TypeError) as exc:
+        logger.warning("%s: unreadable (%s); no learning-curve marks", path, exc)
+        return None
+
+
+def lab_config(recipe: Recipe, options: RunOptions) -> tuple[Config, LabBudget | None]:
+    """A new lab run's config (steps from the budget, validation every 10 minutes of it)
+    and its budget, or the stored ones of a started run (no budget with ``--steps``)."""
     from ..data import open_speedplus
     from .calibrate import seconds_per_step
 
@@ -301,16 +329,20 @@ def lab_config(recipe: Recipe, options: RunOptions) -> Config:
             )
         cfg = load_config(run_dir / "config.yaml")
         cfg.data.root = str((options.out / "data").resolve())
-        return cfg
+        return cfg, _stored_budget(options.out)
     if options.steps is not None:
-        return build_config(recipe, options, options.steps)
+        write_json(options.out / BUDGET_FILE, None)  # no budget (replaces an older run's)
+        return build_config(recipe, options, options.steps), None
     probe = recipe_config(recipe, options)  # times a few steps of the run's config
     set_cpu_threads(probe)  # as the run will
     per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
-    budget = options.budget_s or recipe.budget_s or 3600.0
-    steps = steps_for_budget(budget, per_step)
-    logger.info("lab budget %.0f s at %.3f s/step: %d steps", budget, per_step, steps)
-    return build_config(recipe, options, steps)
+    budget = LabBudget.from_rate(options.budget_s or recipe.budget_s or 3600.0, per_step)
+    logger.info("lab budget %.0f s at %.3f s/step: %d steps", budget.budget_s, per_step,
+                budget.steps)  # fmt: skip
+    cfg = build_config(recipe, options, budget.steps)
+    cfg.train.val_every_steps = budget.val_every_steps
+    write_json(options.out / BUDGET_FILE, budget.to_dict())
+    return cfg, budget
 
 
 def run_lab(options: RunOptions) -> RunResult:
@@ -319,9 +351,9 @@ def run_lab(options: RunOptions) -> RunResult:
     with _claim_out(options, "lab"):
         seconds: dict[str, float] = {}
         _data(recipe, options, seconds)
-        cfg = lab_config(recipe, options)
+        cfg, budget = lab_config(recipe, options)
         training = _train(cfg, options, seconds)
-        return _finish(recipe, cfg, options, training, seconds)
+        return _finish(recipe, cfg, options, training, seconds, budget)
 
 
 def result_dict(result: RunResult) -> dict[str, Any]:
@@ -342,6 +374,12 @@ def result_dict(result: RunResult) -> dict[str, Any]:
                 ("val_E_R_deg_median", curve.val_E_R_deg),
                 ("val_e_t_median", curve.val_e_t),
             )
+        },
+        "budget": None
+        if result.budget is None
+        else {
+            **result.budget.to_dict(),
+            "curve": [vars(m) for m in budget_curve(result.records, result.budget)],
         },
         "report": str(result.report),
         "seconds": {k: round(v, 1) for k, v in result.seconds.items()},

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 from ..eval.tables import markdown_table
 
 if TYPE_CHECKING:
+    from .budget import LabBudget
     from .pipeline import RunResult
 
 Summary = Mapping[str, float]
@@ -73,6 +74,47 @@ def learning_curve(
         split=split,
         val_points=len(val),
     )
+
+
+@dataclass(frozen=True)
+class CurveMark:
+    """The validation at one mark of the lab's budget (:meth:`LabBudget.marks`)."""
+
+    seconds: float
+    step: int
+    E_R_deg: float | None
+    e_t: float | None
+
+
+def budget_curve(
+    records: Sequence[Mapping[str, Any]], budget: LabBudget, split: str = "synthetic/validation"
+) -> list[CurveMark]:
+    """Validation median E_R and e_t on ``split`` at each mark of ``budget`` (None where
+    the run has not reached it or logged no validation at that step)."""
+    val = {
+        int(r["step"]): r for r in records if r.get("event") == "val" and r.get("split") == split
+    }
+    out = []
+    for seconds, step in budget.marks():
+        r = val.get(step, {})
+        out.append(CurveMark(seconds, step, r.get("E_R_deg_median"), r.get("e_t_median")))
+    return out
+
+
+def format_budget_curve(
+    marks: Sequence[CurveMark], split: str = "synthetic/validation"
+) -> list[str]:
+    """One line per mark: ``30 min (step 3156): median E_R 118.9°, median e_t 0.0680``."""
+    from .budget import format_duration
+
+    lines = []
+    for m in marks:
+        where = f"{format_duration(m.seconds):>6} (step {m.step})"
+        if m.E_R_deg is None or m.e_t is None:
+            lines.append(f"  {where}: not reached")
+        else:
+            lines.append(f"  {where}: median E_R {m.E_R_deg:.1f}°, median e_t {m.e_t:.4f}")
+    return [f"learning curve over the budget ({split}):", *lines]
 
 
 def _arrow(ends: tuple[CurvePoint, CurvePoint] | None, fmt: str) -> str:
@@ -199,6 +241,8 @@ def format_result(result: RunResult, markdown: bool = False) -> str:
         *format_curve(learning_curve(result.records)),
         "",
     ]
+    if result.budget is not None:
+        lines += [*format_budget_curve(budget_curve(result.records, result.budget)), ""]
     for domain, summary in result.model.items():
         lines.append(f"{domain}: {verdict(summary, result.baselines[domain])[1]}")
     if result.two_pass:
