@@ -91,8 +91,8 @@ def test_budget_curve_reads_the_validation_at_each_mark():
 
     budget = LabBudget(7200.0, 1.0, 7200)  # validation every 600 steps; marks 1800, 3600, 7200
     records = [
-        {"event": "val", "step": s, "split": "synthetic/validation", "E_R_deg_median": 100.0 - s / 100,
-         "e_t_median": 0.05}
+        {"event": "val", "step": s, "split": "synthetic/validation",
+         "E_R_deg_median": 100.0 - s / 100, "e_t_median": 0.05}
         for s in range(600, 3601, 600)
     ]  # fmt: skip
     marks = budget_curve(records, budget)

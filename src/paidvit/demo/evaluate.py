@@ -72,7 +72,7 @@ def two_pass_summary(
     from ..eval.evaluation import EvalOptions, evaluate_checkpoint
 
     options = EvalOptions(
-        domains=[domain], device=device, report=False, progress=progress, boxes="mask"
+        domains=[domain], device=device, report=False, progress=progress, boxes=["mask"]
     )
     evaluation = evaluate_checkpoint(checkpoint, data_root, out_dir, options)
     pred = evaluation.predictions[0]
