@@ -1,28 +1,37 @@
-"""Samples per second of one data-loading worker: G0 and G3 pipelines, raw JPEGs vs cache.
+"""Samples per second of one data-loading worker, before and after the device augmentation.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_data.py [--n 24] [--data DIR] [--repeats 3]
-        [--write-docs]
+    .venv/bin/python benchmarks/bench_data.py [--n 24] [--batch 8] [--data DIR]
+        [--repeats 3] [--gpu-json FILE] [--profile] [--write-docs]
 
 On 1920×1200 SPEED+-layout images of the synthetic generator (grey JPEGs and PNG masks;
-generated once into ``--data``, default ``/tmp/paidvit-bench-data``), this times
-``PoseDataset.__getitem__`` in this process — what one DataLoader worker does per
-sample: decode, mask, crop geometry, one warp per view, photometric augmentation, FPM,
-targets — with one OpenCV and one torch thread, for
+generated once into ``--data``, default ``/tmp/paidvit-bench-data``), this times what one
+DataLoader worker does — ``PoseDataset.__getitem__`` for every sample of an epoch and
+the collation into batches of ``--batch`` — in this process, with one OpenCV and one
+torch thread, for
 
-* **G0** (``configs/g0.yaml``: one view, no FPM) and **G3** (``configs/g3.yaml``: the
-  plain and the weak view of one crop, the SE(2) view, FPM), ViT-B/16 input (224 px, mask 56);
-* raw JPEGs with reduced-scale decoding (``data.reduced_decode``, the default), raw
-  JPEGs decoded at full scale, and the crop cache (``paidvit data cache``, S = 512,
-  region 2.5).
+* **G0** (``configs/g0.yaml``: one view, no FPM, no mask head) and **G3**
+  (``configs/g3.yaml``: the plain and the weak view of one crop, the SE(2) view, FPM,
+  mask targets), ViT-B/16 input (224 px, mask 56), reduced-scale JPEG decoding on;
+* **before**: the worker decodes the PNG mask, builds mask targets in every stage and
+  applies the photometric augmentation and FPM itself (``data.augment_device: cpu``,
+  ``data.mask_index: false``); **after**: the mask's box and pixels come from the split's
+  mask index, mask targets only where the stage has a mask head, and the worker ships
+  the drawn augmentation for the device (``augment_device`` on a GPU);
+* raw JPEGs and the crop cache (``paidvit data cache``, S = 512, region 2.5).
 
-Every round runs every variant once over the ``n`` images (a new epoch each time, so the
-augmentation differs), interleaved (``common.time_interleaved``). Two rates: ``n`` over
-the median round's wall-clock time, and ``n`` over its median *process CPU time* — on
-cores shared with other jobs the second approximates what one idle core (one worker)
-does, the first is what this machine did under its load. Collation and the
-DataLoader's inter-process transfer are not included. Results go to
+It also times the batched torch augmentation (``DeviceAugment``) on this CPU, one
+thread, on the collated "after" batches: its cost per sample (all views) is what a
+training process on a CPU pays, and an upper bound of what it costs a GPU. Every round
+runs every variant once (a new epoch each time), interleaved (``common.time_interleaved``).
+Rates: ``n`` over the median round's *process CPU time* (on shared cores what one idle
+core = one worker does) and over its wall-clock time.
+
+**Workers per GPU**: a GPU training at R samples/s needs R ÷ (samples per CPU-second)
+workers. R is read from the newest ``gpu_check`` result (``--gpu-json``, default the
+newest ``benchmarks/results/gpu-check-*.json``) when one exists; otherwise it is the
+estimate :data:`H100_ESTIMATE` (stated in the table). Results go to
 ``benchmarks/results/data-<timestamp>.json``; ``--write-docs`` rewrites the
 ``bench:data`` section of ``docs/benchmarks.md``.
 """
@@ -34,8 +43,10 @@ import common  # noqa: F401  (first: OMP_WAIT_POLICY=PASSIVE before torch loads)
 # isort: split
 
 import argparse
+import cProfile
 import itertools
 import json
+import pstats
 import statistics
 import subprocess
 import sys
@@ -55,15 +66,23 @@ from common import (
     write_json,
 )
 from paidvit.config import load_config
-from paidvit.data import PoseDataset, build_crop_cache, open_speedplus
+from paidvit.data import PoseDataset, build_crop_cache, collate_pose_batch, open_speedplus
+from paidvit.data.mask_index import MaskIndex, index_folder_in_root, write_mask_index
 
 IMAGE_SIZE = (1920, 1200)
 IMG, PATCH = 224, 16
 IMAGENET = ((0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
-GOALS = {"g0": 120.0, "g3": 60.0}
-"""Samples/s per worker from raw JPEGs (issue 4); the cache's goal is 4× these."""
-VARIANTS = {"raw, reduced decode": (None, True), "raw, full decode": (None, False),
-            "cache": ("cache", True)}  # fmt: skip
+GOALS = {("g3", "raw"): 250.0, ("g3", "cache"): 600.0}
+"""CPU side of one worker after the change, G3 samples per CPU-second (issue 16)."""
+H100_ESTIMATE = {"g0": 2500.0, "g3": 1200.0}
+"""Training samples/s of ViT-B/16 at 224 in bf16 on one H100 SXM — an ESTIMATE until
+``gpu_check`` has run: 989 TFLOP/s dense bf16 at ≈ 35 % MFU over 105 GFLOP per G0
+training image (``torch.utils.flop_counter``, forward + backward) ≈ 3 300/s, rounded
+down to 2 500 (timm's published A100 ViT-B/16 training rates ≈ 1 100/s, × 2.3 for an
+H100); a G3 sample costs 2.06× a G0 sample's FLOPs (docs/benchmarks.md, Model) ≈ 1 200/s."""
+VARIANTS = {"raw, before": (False, False), "raw, after": (False, True),
+            "cache, before": (True, False), "cache, after": (True, True)}  # fmt: skip
+"""Row name → (crop cache, after the change)."""
 
 
 def ensure_data(root: Path, n: int) -> None:
@@ -81,64 +100,143 @@ def ensure_data(root: Path, n: int) -> None:
 
 
 def dataset(
-    root: Path, stage: str, cache: Path | None, reduced: bool, img: int = IMG, patch: int = PATCH
+    root: Path,
+    stage: str,
+    cache: Path | None,
+    after: bool = True,
+    img: int = IMG,
+    patch: int = PATCH,
 ) -> PoseDataset:
-    """The training dataset of ``stage`` on ``root`` at input side ``img`` (patch ``patch``)."""
-    cfg = load_config(CONFIGS / f"{stage}.yaml", [f"data.reduced_decode={reduced}"])
+    """The training dataset of ``stage`` on ``root`` at input side ``img`` (patch ``patch``),
+    as the pipeline was before the device augmentation or as it is after it."""
+    cfg = load_config(CONFIGS / f"{stage}.yaml")
     opened = open_speedplus(root)
+    records = opened.split("train")
+    index = None
+    if after and cache is None:  # the index beside the labels (`data check --write-index`)
+        folder = index_folder_in_root(opened, "train")
+        index = MaskIndex(folder) if (folder / "index.json").is_file() else None
+        if index is None or index.stale(records):
+            index = MaskIndex(write_mask_index(records, folder, progress=False))
     return PoseDataset(
-        opened.split("train"), opened.camera, data_cfg=cfg.data, augment_cfg=cfg.augment,
-        img_size=img, patch_size=patch, mean=IMAGENET[0], std=IMAGENET[1], train=True,
-        seed=0, cache=cache,
+        records, opened.camera, data_cfg=cfg.data, augment_cfg=cfg.augment, img_size=img,
+        patch_size=patch, mean=IMAGENET[0], std=IMAGENET[1], train=True, seed=0, cache=cache,
+        mask_index=index, mask_targets=cfg.loss.mask > 0 or not after, augment_on_device=after,
     )  # fmt: skip
 
 
 class EpochRunner:
-    """Loads every sample of the next epoch per call; records the process CPU seconds."""
+    """Loads and collates every sample of the next epoch per call; records the process CPU
+    seconds and keeps the last epoch's batches."""
 
-    def __init__(self, ds: PoseDataset) -> None:
-        self.ds, self.epochs, self.cpu_s = ds, itertools.count(), []
+    def __init__(self, ds: PoseDataset, batch: int) -> None:
+        self.ds, self.batch, self.epochs, self.cpu_s = ds, batch, itertools.count(), []
+        self.batches: list = []
 
     def __call__(self) -> None:
         epoch, start = next(self.epochs), time.process_time()
-        for i in range(len(self.ds)):
-            self.ds[(epoch, i)]
+        samples = [self.ds[(epoch, i)] for i in range(len(self.ds))]
+        self.batches = [collate_pose_batch(samples[i : i + self.batch])
+                        for i in range(0, len(samples), self.batch)]  # fmt: skip
         self.cpu_s.append(time.process_time() - start)
+
+
+class DeviceAugmentRunner:
+    """Applies the batched augmentation to the batches an "after" runner last produced."""
+
+    def __init__(self, loader: EpochRunner) -> None:
+        self.loader, self.augment, self.cpu_s = loader, loader.ds.device_augment(), []
+
+    def __call__(self) -> None:
+        start = time.process_time()
+        for batch in self.loader.batches:
+            self.augment(batch)
+        self.cpu_s.append(time.process_time() - start)
+
+
+def gpu_rates(path: Path | None) -> tuple[dict[str, float], str]:
+    """Training samples/s per stage on one GPU and where they come from."""
+    candidates = [path] if path else sorted(RESULTS_DIR.glob("gpu-check-*.json"))
+    for candidate in reversed(candidates):
+        result = json.loads(candidate.read_text())
+        rates = result.get("loader_reference", {}).get("samples_per_s")
+        if rates:
+            return rates, f"measured by gpu_check on {result['machine']['gpu']} ({candidate.name})"
+    return H100_ESTIMATE, "ESTIMATED for one H100 SXM (not measured; see bench_data.H100_ESTIMATE)"
+
+
+def measure(args: argparse.Namespace, cache: Path) -> dict:
+    runners = {}
+    for stage, (name, (use_cache, after)) in itertools.product(("g0", "g3"), VARIANTS.items()):
+        ds = dataset(args.data, stage, cache if use_cache else None, after)
+        runners[f"{stage}|{name}"] = EpochRunner(ds, args.batch)
+    for stage in ("g0", "g3"):
+        runners[f"{stage}|device augment"] = DeviceAugmentRunner(runners[f"{stage}|raw, after"])
+    timings = time_interleaved(runners, warmup=1, repeats=args.repeats)
+    rates, source = gpu_rates(args.gpu_json)
+    rows = []
+    for key, runner in runners.items():
+        stage, name = key.split("|")
+        cpu = statistics.median(runner.cpu_s[1:])
+        rows.append({"stage": stage, "source": name, "samples_per_cpu_s": args.n / cpu,
+                     "samples_per_s": timings[key].rate(args.n), "timing": timings[key].to_dict(),
+                     "workers_per_gpu": rates[stage] * cpu / args.n})  # fmt: skip
+    return {"rows": rows, "gpu_rates": rates, "gpu_rate_source": source}
+
+
+def _row(row: dict, rows: list[dict]) -> str:
+    stage, source, cpu = row["stage"], row["source"], row["samples_per_cpu_s"]
+    if source == "device augment":
+        return (f"| {stage.upper()} | batched torch augmentation (CPU, 1 thread) | {cpu:.0f} | "
+                f"{1000 / cpu:.2f} | {row['samples_per_s']:.0f} | | | |")  # fmt: skip
+    kind, when = source.split(", ")
+    goal = GOALS.get((stage, kind)) if when == "after" else None
+    before = next(r for r in rows if r["stage"] == stage and r["source"] == f"{kind}, before")
+    gain = cpu / before["samples_per_cpu_s"]
+    return (f"| {stage.upper()} | {source} | {cpu:.0f} | {1000 / cpu:.1f} | "
+            f"{row['samples_per_s']:.0f} | {f'≥ {goal:.0f}' if goal else ''} | {gain:.2f} | "
+            f"{row['workers_per_gpu']:.1f} |")  # fmt: skip
 
 
 def markdown(result: dict) -> str:
     m = result["machine"]
+    rates = ", ".join(f"{s.upper()} {r:.0f}" for s, r in result["gpu_rates"].items())
     lines = [
-        f"{result['n']} images of {IMAGE_SIZE[0]}×{IMAGE_SIZE[1]} (generator, seed 0), "
-        f"{result['repeats']} timed rounds after 1 warm-up, one process with 1 OpenCV and "
-        f"1 torch thread, on CPU {m['cpu']}; {m['date_utc']}, torch {m['torch']}, "
-        f"git {m['git']}, load average (1, 5, 15 min) {m['load_average_start']} at the "
-        f"start and {result['load_average_end']} at the end.",
+        f"{result['n']} images of {IMAGE_SIZE[0]}×{IMAGE_SIZE[1]} (generator, seed 0), batches "
+        f"of {result['batch']}, {result['repeats']} timed rounds after 1 warm-up, one process "
+        f"with 1 OpenCV and 1 torch thread, on CPU {m['cpu']}; {m['date_utc']}, torch "
+        f"{m['torch']}, git {m['git']}, load average (1, 5, 15 min) "
+        f"{m['load_average_start']} at the start and {result['load_average_end']} at the end. "
+        f"GPU training rate (samples/s): {rates}, {result['gpu_rate_source']}.",
         "",
         "| pipeline | source | samples per CPU-second | CPU ms/sample | samples/s (wall) "
-        "| goal | × raw reduced (CPU) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| goal | × before (CPU) | workers per GPU |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for row in result["rows"]:
-        goal = GOALS[row["stage"]] * (4 if row["source"] == "cache" else 1)
-        base = next(r for r in result["rows"] if r["stage"] == row["stage"]
-                    and r["source"] == "raw, reduced decode")  # fmt: skip
-        cpu = row["samples_per_cpu_s"]
-        lines.append(
-            f"| {row['stage'].upper()} | {row['source']} | {cpu:.0f} | {1000 / cpu:.1f} | "
-            f"{row['samples_per_s']:.0f} | ≥ {goal:.0f} | "
-            f"{cpu / base['samples_per_cpu_s']:.2f} |"
-        )
+    lines += [_row(row, result["rows"]) for row in result["rows"]]
     lines += ["", f"Command: `python benchmarks/bench_data.py --n {result['n']} "
               f"--repeats {result['repeats']} --write-docs`"]  # fmt: skip
     return "\n".join(lines)
 
 
+def profile(args: argparse.Namespace, stage: str, top: int = 25) -> None:
+    """cProfile of the "raw, after" pipeline of ``stage`` over two epochs (to stdout)."""
+    runner = EpochRunner(dataset(args.data, stage, None, True), args.batch)
+    runner()
+    prof = cProfile.Profile()
+    prof.runcall(lambda: (runner(), runner()))
+    print(f"--- profile: {stage} raw, after ({2 * args.n} samples) ---")
+    pstats.Stats(prof).sort_stats("cumulative").print_stats(top)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=24, help="images (samples per round)")
+    parser.add_argument("--batch", type=int, default=8, help="samples per collated batch")
     parser.add_argument("--data", type=Path, default=Path("/tmp/paidvit-bench-data"))
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--gpu-json", type=Path, default=None, help="a gpu_check result")
+    parser.add_argument("--profile", action="store_true", help="print cProfile of G0/G3 after")
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
     cv2.setNumThreads(1)
@@ -147,19 +245,13 @@ def main() -> None:
     cache = args.data.parent / f"{args.data.name}-cache"
     if not (cache / "meta.json").is_file():
         build_crop_cache(args.data, cache, splits=["train"], size=512, region=2.5)
+    if args.profile:
+        for stage in ("g0", "g3"):
+            profile(args, stage)
+        return
     machine = machine_info(1)
-    runners = {}
-    for stage, (name, (use_cache, reduced)) in itertools.product(("g0", "g3"), VARIANTS.items()):
-        ds = dataset(args.data, stage, cache if use_cache else None, reduced)
-        runners[(stage, name)] = EpochRunner(ds)
-    keys = list(runners)
-    timings = time_interleaved({f"{s}|{v}": runners[(s, v)] for s, v in keys}, warmup=1,
-                               repeats=args.repeats)  # fmt: skip
-    rows = [{"stage": s, "source": v, "samples_per_s": timings[f"{s}|{v}"].rate(args.n),
-             "samples_per_cpu_s": args.n / statistics.median(runners[(s, v)].cpu_s[1:]),
-             "timing": timings[f"{s}|{v}"].to_dict()} for s, v in keys]  # fmt: skip
-    result = {"n": args.n, "repeats": args.repeats, "machine": machine, "rows": rows,
-              "load_average_end": common.load_average()}  # fmt: skip
+    result = {"n": args.n, "batch": args.batch, "repeats": args.repeats, "machine": machine,
+              **measure(args, cache), "load_average_end": common.load_average()}  # fmt: skip
     print(markdown(result))
     print(write_json(result, RESULTS_DIR, "data"))
     if args.write_docs:

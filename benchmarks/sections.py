@@ -131,8 +131,53 @@ def _one_thread(fn: Callable[[], None], threads: int) -> Callable[[], None]:
     return run
 
 
+def _loader_figures(ctx: Context, model_rate: float, timings: dict, cpu: dict, n: int) -> list:
+    """The three figures of (c) from the interleaved timings of the model and both loaders."""
+    from bench_data import gpu_rates
+
+    setting = ctx.setting
+    before, after = timings["before"].rate(n), timings["after"].rate(n)
+    rates, source = gpu_rates(None)
+    gpu_rate = rates["g3"]
+    per_cpu_s = {k: n / statistics.median(v[setting.warmup :]) for k, v in cpu.items()}
+    return [
+        Figure(
+            label="G3 model training images/s ÷ G3 loader samples/s per worker",
+            ratio=model_rate / before,
+            meaning="DataLoader workers needed to keep this machine's training step fed (≤ 1: "
+            "one worker keeps up; a CPU run augments in the workers, `data.augment_device: "
+            "auto`)",
+            absolute=f"model {model_rate:.1f} images/s ({ctx.threads} threads, batch "
+            f"{setting.batch_size}) vs loader {before:.1f} samples/s per worker, "
+            f"{per_cpu_s['before']:.1f} per CPU-second (1 thread; 1920×1200 JPEGs, plain + "
+            f"weak + rotated views, FPM, {ctx.setting.name} input, {n} images a round)",
+            rounds=round_ratios(
+                timings["before"].samples_s, timings["model"].samples_s, setting.batch_size / n
+            ),
+        ),
+        Figure(
+            label="G3 loader CPU side per worker, after ÷ before the device augmentation",
+            ratio=per_cpu_s["after"] / per_cpu_s["before"],
+            meaning="samples per CPU-second of one worker when it only decodes, warps, reads "
+            "the mask index and draws the augmentation (for the GPU), vs augmenting itself "
+            "and decoding PNG masks",
+            absolute=f"{per_cpu_s['after']:.1f} vs {per_cpu_s['before']:.1f} samples per "
+            f"CPU-second ({after:.1f} vs {before:.1f} per wall-second)",
+            rounds=round_ratios(cpu["before"][setting.warmup :], cpu["after"][setting.warmup :]),
+        ),
+        Figure(
+            label="(c) workers needed per GPU: GPU G3 samples/s ÷ loader samples/s per worker",
+            ratio=gpu_rate / per_cpu_s["after"],
+            meaning=f"G3 at {gpu_rate:.0f} samples/s, {source}; CPU side after the change, per "
+            "CPU-second of one worker",
+            absolute=f"{gpu_rate:.0f} vs {per_cpu_s['after']:.1f} samples/s",
+            rounds=[gpu_rate * s / n for s in cpu["after"][setting.warmup :]],
+        ),
+    ]
+
+
 def loader(ctx: Context) -> Section:
-    """(c) G3 loader samples/s per worker vs G3 model training images/s, interleaved."""
+    """(c) G3 loader per worker (before/after the device augmentation) vs the training step."""
     import cv2
 
     from bench_data import EpochRunner, dataset
@@ -143,37 +188,28 @@ def loader(ctx: Context) -> Section:
     step = train_step_workload(setting, "g3")
     cv2.setNumThreads(1)  # as in a worker (paidvit.data.loader); nothing else here uses cv2
     with _loader_root(ctx) as root:
-        ds = dataset(root, "g3", None, True, img=model.img_size, patch=model.patch_size)
-        runner = EpochRunner(ds)
-        fns = {"loader": _one_thread(runner, ctx.threads), "model": step}
+        size = {"img": model.img_size, "patch": model.patch_size}
+        runners = {
+            when: EpochRunner(
+                dataset(root, "g3", None, when == "after", **size), setting.batch_size
+            )
+            for when in ("before", "after")
+        }
+        n = len(runners["before"].ds)
+        fns = {k: _one_thread(r, ctx.threads) for k, r in runners.items()} | {"model": step}
         timings = time_interleaved(fns, warmup=setting.warmup, repeats=setting.repeats)
-    per_worker = timings["loader"].rate(len(ds))
-    per_core = len(ds) / statistics.median(runner.cpu_s[setting.warmup :])
     model_rate = timings["model"].rate(setting.batch_size)
-    width, height = ds.camera.image_size
-    figure = Figure(
-        label="G3 model training images/s ÷ G3 loader samples/s per worker",
-        ratio=model_rate / per_worker,
-        meaning="DataLoader workers needed to keep this machine's training step fed (≤ 1: "
-        "one worker keeps up); a GPU training at R images/s needs R ÷ (samples/s per worker)",
-        absolute=f"model {model_rate:.1f} images/s ({ctx.threads} threads, batch "
-        f"{setting.batch_size}) vs loader {per_worker:.1f} samples/s per worker, "
-        f"{per_core:.1f} per CPU-second (1 thread; {width}×{height} JPEGs, reduced decode, "
-        f"plain + weak + rotated views, FPM, {model.img_size} px input, {len(ds)} images a "
-        "round)",
-        rounds=round_ratios(
-            timings["loader"].samples_s, timings["model"].samples_s, setting.batch_size / len(ds)
-        ),
-    )
+    cpu = {k: r.cpu_s for k, r in runners.items()}
+    figures = _loader_figures(ctx, model_rate, timings, cpu, n)
     raw = {
-        "loader_samples_per_s_per_worker": per_worker,
-        "loader_samples_per_cpu_s": per_core,
         "model_images_per_s": model_rate,
-        "workers_needed": model_rate / per_worker,
-        "images": len(ds),
+        "loader_samples_per_cpu_s": {
+            k: n / statistics.median(v[setting.warmup :]) for k, v in cpu.items()
+        },  # fmt: skip
+        "images": n,
         "timings": {name: t.to_dict() for name, t in timings.items()},
     }
-    return [figure], raw
+    return figures, raw
 
 
 def onnx(ctx: Context) -> Section:

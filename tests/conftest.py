@@ -34,6 +34,13 @@ SPEEDPLUS_MINI_COUNTS = {"n_train": 12, "n_val": 6, "n_lightbox": 6, "n_sunlamp"
 SPEEDPLUS_MINI_SEED = 0
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _private_user_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The user cache (mask indexes built by training) in a session folder, never ~/.cache;
+    subprocesses inherit it."""
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("xdg-cache"))
+
+
 @pytest.fixture(scope="session")
 def speedplus_mini(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Root of a tiny synthetic SPEED+ dataset, generated once per test session.

@@ -177,6 +177,14 @@ class DataConfig:
     """A crop cache folder written by ``paidvit data cache`` (None: read the raw images)."""
     num_workers: int = ranged(4, ge=0, le=256)
     """DataLoader worker processes per training process."""
+    augment_device: str = choice("auto", ("auto", "cpu", "cuda"))
+    """Where the photometric augmentation and FPM of training views run: ``cpu`` in the
+    DataLoader workers (numpy/OpenCV, per sample); ``cuda`` batched with torch on the
+    training device after the batch is moved there (on a CPU-only machine: on the CPU, in
+    the training process); ``auto`` = ``cuda`` when training runs on a GPU, else ``cpu``."""
+    mask_index: bool = True
+    """Read mask boxes and mask targets from the split's mask index instead of decoding the
+    PNGs (built into the user cache when missing or stale; see paidvit.data.mask_index)."""
     skip_bad: bool = False
     """Train without the samples ``paidvit data check`` reports (listed in the run folder)."""
 

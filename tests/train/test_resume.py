@@ -1,9 +1,11 @@
 """Exact resume: a run killed with SIGKILL mid-epoch and resumed ends bitwise where an
-uninterrupted run ends (CPU, ``train.deterministic``, ``num_workers=0``)."""
+uninterrupted run ends (CPU, ``train.deterministic``, ``num_workers=0``); the same with
+the batched device augmentation (stopped by SIGTERM, in-process)."""
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -12,7 +14,11 @@ from pathlib import Path
 
 import torch
 
+from paidvit.cli import main
+from paidvit.data.gpu_augment import DeviceAugment
+from paidvit.losses import PaidVitObjective
 from paidvit.train.checkpoint import load_checkpoint
+from paidvit.train.cli import EXIT_REQUEUE
 
 from .conftest import (
     DETERMINISTIC,
@@ -74,3 +80,41 @@ def test_sigkill_mid_epoch_then_resume_matches_an_uninterrupted_run(
     assert _train_records(run) == _train_records(reference), "same loss at every step"
     resumes = json.loads((run / "run.json").read_text())["resumes"]
     assert [r["step"] for r in resumes] == [at["step"]]
+
+
+def test_device_augmentation_resumes_exactly(monkeypatch, tmp_path, speedplus_mini):
+    """``data.augment_device=cuda`` on a CPU-only machine: the batched torch augmentation
+    runs in the training process on every batch, and a run stopped by SIGTERM mid-epoch
+    and resumed ends bitwise where an uninterrupted run ends."""
+    device_mode = ("--set", "data.augment_device=cuda", "--set", "train.epochs=1", *DETERMINISTIC)
+    calls = {"n": 0}
+    original = DeviceAugment.__call__
+
+    def counting(self, batch):
+        calls["n"] += 1
+        assert batch.plain.pending is not None and batch.plain.image.dtype == torch.uint8
+        return original(self, batch)
+
+    monkeypatch.setattr(DeviceAugment, "__call__", counting)
+    reference = tmp_path / "reference"
+    assert main(train_args(speedplus_mini, reference, *device_mode)) == 0
+    assert calls["n"] == 6, "one device augmentation per training batch"
+
+    objective = PaidVitObjective.__call__
+
+    def stop_at_third_step(self, model, batch):
+        if calls["n"] == 9:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return objective(self, model, batch)
+
+    run = tmp_path / "stopped"
+    with monkeypatch.context() as patch:
+        patch.setattr(PaidVitObjective, "__call__", stop_at_third_step)
+        assert main(train_args(speedplus_mini, run, *device_mode)) == EXIT_REQUEUE
+    assert main(["train", "--resume", str(run)]) == 0
+    expected = torch.load(reference / "checkpoints" / "last.pt", weights_only=True)
+    got = torch.load(run / "checkpoints" / "last.pt", weights_only=True)
+    assert got["progress"] == expected["progress"]
+    for name, tensor in expected["model"].items():
+        assert torch.equal(got["model"][name], tensor), name
+    assert _train_records(run) == _train_records(reference)

@@ -16,12 +16,38 @@ from torch import Tensor
 
 
 @dataclass
+class PendingAugment:
+    """A batch of views' photometric augmentation, drawn by the workers, still to apply on
+    the training device (:mod:`paidvit.data.gpu_augment`).
+
+    Attributes:
+        params: ``(B, P)`` float64 packed draws (``gpu_augment.SLOTS``); stays on the host,
+            where the rows each transform fires on are read without a device sync.
+        noise_seeds: ``(B, 2)`` int64 seeds of the Gaussian and ISO noise fields (host).
+        motion_kernel: ``(B, k, k)`` float32 motion-blur kernels (zeros where it does not fire).
+        partner: ``(B, H, W)`` uint8 FPM partner images at the crop size, or None when the
+            dataset cannot draw FPM.
+    """
+
+    params: Tensor
+    noise_seeds: Tensor
+    motion_kernel: Tensor
+    partner: Tensor | None = None
+
+    def _map(self, fn: Callable[[Tensor], Tensor]) -> PendingAugment:
+        """``fn`` on the tensors the device needs (``params`` and ``noise_seeds`` stay)."""
+        partner = None if self.partner is None else fn(self.partner)
+        return replace(self, motion_kernel=fn(self.motion_kernel), partner=partner)
+
+
+@dataclass
 class PoseView:
     """A batch of B crops of one kind of view, with exact targets for that crop.
 
     Attributes:
         image: ``(B, 3, H, W)`` float, three identical channels normalised with the
-            backbone's mean/std.
+            backbone's mean/std; while ``pending`` is set, ``(B, 1, H, W)`` uint8 warped
+            pixels instead.
         crop: ``(B, 3)`` ``(crop_cx, crop_cy, s)`` in full-image pixels.
         K: ``(B, 3, 3)`` intrinsics of the (possibly rotated) full image.
         dist: ``(B, 5)`` OpenCV distortion ``(k1, k2, p1, p2, k3)``.
@@ -32,6 +58,8 @@ class PoseView:
         illum: ``(B, K)`` illumination targets of the augmentation applied, in [0, 1].
         keypoints: ``(B, 11, 2)`` the Tango keypoints projected with the label pose, in
             input pixels (for overlays and checks), or None.
+        pending: the photometric augmentation still to apply on the training device
+            (``data.augment_device``), or None once ``image`` is the model's input.
     """
 
     image: Tensor
@@ -46,10 +74,13 @@ class PoseView:
     has_mask: Tensor
     illum: Tensor
     keypoints: Tensor | None = None
+    pending: PendingAugment | None = None
 
     def _map(self, fn: Callable[[Tensor], Tensor]) -> PoseView:
-        values = {f.name: getattr(self, f.name) for f in fields(self)}
-        return replace(self, **{k: None if v is None else fn(v) for k, v in values.items()})
+        values = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "pending"}
+        mapped = {k: None if v is None else fn(v) for k, v in values.items()}
+        pending = None if self.pending is None else self.pending._map(fn)
+        return replace(self, **mapped, pending=pending)
 
     def to(self, device: torch.device | str, non_blocking: bool = False) -> PoseView:
         return self._map(lambda x: x.to(device, non_blocking=non_blocking))

@@ -234,11 +234,17 @@ class CacheSource:
     """
 
     def __init__(
-        self, folder: str | Path, records: list[SampleRecord], camera: Camera, reduced_decode: bool
+        self,
+        folder: str | Path,
+        records: list[SampleRecord],
+        camera: Camera,
+        reduced_decode: bool,
+        mask_targets: bool = True,
     ) -> None:
         self.folder = Path(folder)
         meta = read_meta(self.folder, camera, CACHE_VERSION)
         self.size, self.region, self.camera = int(meta["size"]), float(meta["region"]), camera
+        self.mask_targets = mask_targets
         self.raw = RawSource(camera, reduced_decode)
         self._arrays: dict[str, tuple[np.ndarray, ...]] = {}
         self._rows = self._lookup(records)  # checks every file it reads (cache_files)
@@ -286,7 +292,7 @@ class CacheSource:
         region = torch.tensor(entry["region"], dtype=torch.float64)
         region_affine = crop_to_input_affine(region, self.size)
         mask = None
-        if entry["has_mask"]:
+        if entry["has_mask"] and self.mask_targets:
             bits = np.unpackbits(masks[row], axis=-1)[:, : self.size]
             mask = ImageSource(bits * np.uint8(255), region_affine)
         thumb = ImageSource(np.asarray(thumbs[row]), resize_affine(

@@ -17,7 +17,32 @@ def _check(args: argparse.Namespace) -> int:
     report = check_dataset(args.root, args.splits or None, decode=not args.headers_only,
                            workers=args.workers)  # fmt: skip
     print(report.summary(max_problems=args.max_problems))
+    if args.write_index:
+        _write_indexes(args, report)
     return 0 if report.ok else 1
+
+
+def _write_indexes(args: argparse.Namespace, report) -> None:
+    """A mask index beside each checked split's label file (its good records only)."""
+    from ..errors import UserError
+    from .checks import filter_records
+    from .mask_index import index_folder_in_root, write_mask_index
+    from .speedplus import open_speedplus
+
+    if not report.entries:
+        return  # no usable camera.json or label file: nothing to index
+    root = open_speedplus(args.root)
+    for split in report.entries:
+        records = filter_records(root.read_split(split)[0], report)
+        masks = sum(r.mask_path is not None for r in records)
+        if masks == 0:
+            continue
+        folder = index_folder_in_root(root, split)
+        try:
+            write_mask_index(records, folder, args.workers)
+        except OSError as exc:
+            raise UserError(f"{folder}: cannot write the mask index ({exc})") from None
+        print(f"mask index: {folder} ({masks} masks)")
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -69,6 +94,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--headers-only",
         action="store_true",
         help="read image headers only (fast; misses truncated files, empty masks)",
+    )
+    check.add_argument(
+        "--write-index",
+        action="store_true",
+        help="also write each split's mask index (boxes and run-length masks) beside its "
+        "label file, so that training never decodes the PNG masks",
     )
     check.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=4, help="reader threads")
     check.add_argument(

@@ -25,6 +25,12 @@ head see the same distribution with or without the consistency views; the weak v
 added by ``data.paired_views`` as the L_ppc teacher, carries the mild
 :func:`~paidvit.data.photometric.weak_augment_config`.
 
+With ``augment_on_device`` the training views are not augmented here: ``image`` is the
+warped crop ``(1, S, S)`` uint8 and the view also carries its drawn augmentation
+(``params``, ``noise_seeds``, ``motion_kernel`` and, when FPM can fire, ``partner``, see
+:func:`~paidvit.data.gpu_augment.pack_view_augment`); ``illum`` already holds the targets.
+:meth:`PoseDataset.device_augment` applies it to a batch on the training device.
+
 Randomness of sample ``i`` in epoch ``e`` comes only from ``(seed, e, i)``, so a sample
 is the same whatever the number of workers or processes, and a resumed run sees the
 same samples (:meth:`PoseDataset.set_epoch`, or index the dataset with ``(e, i)``).
@@ -44,9 +50,17 @@ from torch.utils.data import Dataset
 from ..config import AugmentConfig, DataConfig
 from ..errors import UserError
 from ..geometry import RotationTarget, encode_pose, speedplus_label_to_pose
-from .fpm import PARTNER_REDUCTION
+from .fpm import PARTNER_REDUCTION, partner_pixels
+from .gpu_augment import DeviceAugment, motion_kernel_size, pack_view_augment
 from .images import mask_target, read_gray, warp
-from .photometric import augment_view, neutral_illum_targets, weak_augment_config
+from .mask_index import MaskIndex
+from .photometric import (
+    ViewAugment,
+    apply_view_augment,
+    draw_view_augment,
+    neutral_illum_targets,
+    weak_augment_config,
+)
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
 from .views import ViewGeometry, draw_jitter, keypoints_in_input, view_geometry
@@ -87,6 +101,11 @@ class PoseDataset(Dataset):
         depth_ref_m: D_ref of the depth target (the model's ``depth_ref_m``).
         cache: a crop cache folder written by ``paidvit data cache`` (None = raw images;
             default ``data_cfg.cache``).
+        mask_index: the split's mask index (raw images; None = decode the PNG masks).
+        mask_targets: build the views' mask targets (False: ``mask`` is zeros and
+            ``has_mask`` False; the crop still comes from the mask).
+        augment_on_device: ship the training views' drawn augmentation instead of
+            applying it (see the module docstring).
     """
 
     def __init__(
@@ -105,6 +124,9 @@ class PoseDataset(Dataset):
         rotation_target: RotationTarget = "apparent",
         depth_ref_m: float = 1.0,
         cache: str | Path | None = None,
+        mask_index: MaskIndex | None = None,
+        mask_targets: bool = True,
+        augment_on_device: bool = False,
     ) -> None:
         if len(mean) != 3 or len(std) != 3:
             raise ValueError("mean and std need 3 values each (three identical channels)")
@@ -123,15 +145,22 @@ class PoseDataset(Dataset):
         t = torch.tensor([r.t_cam_obj_m for r in self.records], dtype=torch.float64).view(-1, 3)
         self._R, self._t = speedplus_label_to_pose(q, t)
         self._extra = _extra_images(augment_cfg.fpm.extra_dir) if augment_cfg.fpm.extra_dir else []
+        self.on_device = augment_on_device and train and augment_cfg.enabled
+        self._kernel = motion_kernel_size(augment_cfg.motion_blur.high, augment_cfg.motion_blur.low)
+        self._fpm_possible = augment_cfg.fpm.p > 0 and augment_cfg.fpm.lambda_max > 0
         cache = cache if cache is not None else data_cfg.cache
-        self.source: SampleSource = self._open_source(cache)
+        self.source: SampleSource = self._open_source(cache, mask_index, mask_targets)
 
-    def _open_source(self, cache: str | Path | None) -> SampleSource:
+    def _open_source(
+        self, cache: str | Path | None, mask_index: MaskIndex | None, mask_targets: bool
+    ) -> SampleSource:
         if cache is None:
-            return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated)
+            return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated, mask_index,
+                             mask_targets)  # fmt: skip
         from .cache import CacheSource
 
-        source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode)
+        source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode,
+                             mask_targets)  # fmt: skip
         pad = self.data_cfg.train_pad_min if self.train else self.data_cfg.pad
         needed = math.ceil(self.img_size * source.region / pad)
         if source.size < needed:
@@ -225,6 +254,14 @@ class PoseDataset(Dataset):
             out.append(view)
         return out
 
+    def device_augment(self) -> DeviceAugment | None:
+        """What applies the shipped augmentation to a batch on the device (None when the
+        views arrive augmented)."""
+        if not self.on_device:
+            return None
+        mean, std = self._mean.ravel().tolist(), self._std.ravel().tolist()
+        return DeviceAugment(tuple(mean), tuple(std), self.augment_cfg.fpm.window)
+
     def _view(
         self,
         pixels: np.ndarray,
@@ -234,11 +271,32 @@ class PoseDataset(Dataset):
         rng: np.random.Generator,
         partner: Callable[[], np.ndarray],
     ) -> View:
-        image = pixels.astype(np.float32) / np.float32(255.0)
         if cfg is None:
-            illum = neutral_illum_targets()
+            image, illum = pixels.astype(np.float32) / np.float32(255.0), neutral_illum_targets()
         else:
-            box = geom.box_in_input(self.img_size)
-            image, illum = augment_view(image, box, cfg, rng, partner)
+            shape = (self.img_size, self.img_size)
+            aug = draw_view_augment(cfg, rng, geom.box_in_input(self.img_size), shape)
+            illum = aug.illum()
+            if self.on_device:
+                return {
+                    **targets,
+                    **self._pending(pixels, aug, partner),
+                    "illum": torch.from_numpy(illum),
+                }
+            image = apply_view_augment(pixels.astype(np.float32) / np.float32(255.0), aug, partner,
+                                       cfg.fpm.window)  # fmt: skip
         normalised = (image[None] - self._mean) / self._std  # (3, S, S)
         return {**targets, "image": torch.from_numpy(normalised), "illum": torch.from_numpy(illum)}
+
+    def _pending(
+        self, pixels: np.ndarray, aug: ViewAugment, partner: Callable[[], np.ndarray]
+    ) -> View:
+        """The uint8 crop and its packed draw (``partner`` decoded only if FPM fires)."""
+        view = {k: torch.from_numpy(v) for k, v in pack_view_augment(aug, self._kernel).items()}
+        view["image"] = torch.from_numpy(pixels)[None]  # (1, S, S) uint8
+        if self._fpm_possible:
+            other = partner_pixels(partner(), pixels.shape) if "fpm" in aug.applied else None
+            view["partner"] = torch.from_numpy(
+                other if other is not None else np.zeros_like(pixels)
+            )
+        return view

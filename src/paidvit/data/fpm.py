@@ -33,6 +33,14 @@ def low_frequency_window(shape: tuple[int, int], window: float) -> tuple[np.ndar
     return rows, cols
 
 
+def partner_pixels(other: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The partner image ``(h, w)`` uint8 resized to the crop's ``shape = (H, W)``, uint8
+    (area averaging when shrinking, bilinear when enlarging)."""
+    h, w = shape
+    interp = cv2.INTER_AREA if other.shape[0] > h else cv2.INTER_LINEAR
+    return cv2.resize(other, (w, h), interpolation=interp)
+
+
 def fourier_amplitude_mix(
     image: np.ndarray, other: np.ndarray, lam: float, window: float
 ) -> np.ndarray:
@@ -48,8 +56,7 @@ def fourier_amplitude_mix(
         wherever the result is not clipped.
     """
     h, w = image.shape
-    interp = cv2.INTER_AREA if other.shape[0] > h else cv2.INTER_LINEAR
-    other = cv2.resize(other, (w, h), interpolation=interp).astype(np.float32) / np.float32(255)
+    other = partner_pixels(other, (h, w)).astype(np.float32) / np.float32(255)
     spec = fft.rfft2(image)
     amp_other = np.abs(fft.rfft2(other))
     rows, cols = low_frequency_window((h, w), window)

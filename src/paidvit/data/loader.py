@@ -20,12 +20,17 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, DistributedSampler, Sampler, get_worker_info
 
-from .batch import PoseBatch, PoseView
+from .batch import PendingAugment, PoseBatch, PoseView
 from .dataset import PoseDataset, Sample, View
+
+_PENDING = ("params", "noise_seeds", "motion_kernel", "partner")
+"""View keys of an augmentation drawn in the worker, applied on the device."""
 
 
 def _stack_views(views: list[View]) -> PoseView:
-    return PoseView(**{name: torch.stack([v[name] for v in views]) for name in views[0]})
+    stacked = {name: torch.stack([v[name] for v in views]) for name in views[0]}
+    pending = {k: stacked.pop(k) for k in _PENDING if k in stacked}
+    return PoseView(**stacked, pending=PendingAugment(**pending) if pending else None)
 
 
 def collate_pose_batch(samples: list[Sample]) -> PoseBatch:

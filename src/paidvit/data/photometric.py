@@ -1,10 +1,10 @@
 """Photometric augmentation that records what it applied (docs/conventions.md §7, L_illum).
 
-Plain numpy/OpenCV transforms on a grayscale crop in ``[0, 1]``, so that every applied
-parameter is known exactly (albumentations would hide them behind its own sampling).
-Each transform fires with its probability ``p`` and draws its strength uniformly in
-``[low, high]`` from :class:`~paidvit.config.AugmentConfig`. The applied strengths
-become the illumination targets, in the fixed order of :data:`ILLUM_TARGET_NAMES`:
+Grayscale crops in ``[0, 1]``, transforms whose every parameter we draw and therefore
+know exactly (albumentations would hide them behind its own sampling). Each transform
+fires with its probability ``p`` and draws its strength uniformly in ``[low, high]``
+from :class:`~paidvit.config.AugmentConfig`. The applied strengths become the
+illumination targets, in the fixed order of :data:`ILLUM_TARGET_NAMES`:
 
 ============  ==============================  ==================  =======
 name          parameter (units)               target              neutral
@@ -23,15 +23,24 @@ fpm           FPM mixing weight λ             λ                   0
 ============  ==============================  ==================  =======
 
 Every target is clipped to ``[0, 1]``; a transform that did not fire gives its neutral
-value (the target of the identity parameter). Transforms run in the table's order, FPM
-first (it is applied by the dataset, see :mod:`paidvit.data.fpm`).
+value (the target of the identity parameter). Transforms run in the order FPM,
+brightness, contrast, gamma, flare, erase, blur, motion blur, Gaussian noise, ISO noise,
+JPEG.
+
+Drawing and applying are separate: :func:`draw_view_augment` draws everything random
+about one view — coins, strengths, the flare's and the erased rectangle's placement,
+the motion-blur kernel, the seeds of the noise fields — into a :class:`ViewAugment`;
+:func:`apply_view_augment` applies it with numpy/OpenCV (in a DataLoader worker), and
+:mod:`paidvit.data.gpu_augment` applies the same draws batched with torch on the
+training device. Both paths therefore share the parameter distributions and the
+targets exactly.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -45,11 +54,17 @@ ILLUM_TARGET_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 """The K illumination targets, in the order of the illumination head's outputs."""
 
-_IDENTITY_PARAM: dict[str, float] = {
+IDENTITY_PARAM: dict[str, float] = {
     "brightness": 0.0, "contrast": 1.0, "gamma": 1.0, "gauss_noise": 0.0, "iso_noise": 0.0,
     "blur": 0.0, "motion_blur": 0.0, "flare": 0.0, "erase": 0.0, "jpeg": 100.0, "fpm": 0.0,
 }  # fmt: skip
 """The parameter value of each transform that leaves the image unchanged."""
+
+ORDER: tuple[str, ...] = (
+    "brightness", "contrast", "gamma", "flare", "erase", "blur", "motion_blur",
+    "gauss_noise", "iso_noise", "jpeg",
+)  # fmt: skip
+"""Application order of the photometric transforms (after FPM)."""
 
 _TO_TARGET: dict[str, Callable[[float], float]] = {
     "brightness": lambda b: 0.5 + b,
@@ -73,7 +88,7 @@ def illum_targets(params: dict[str, float]) -> np.ndarray:
     """Applied parameters (name → value; absent = did not fire) → targets ``(K,)`` float32."""
     out = np.empty(len(ILLUM_TARGET_NAMES), dtype=np.float32)
     for i, name in enumerate(ILLUM_TARGET_NAMES):
-        value = params.get(name, _IDENTITY_PARAM[name])
+        value = params.get(name, IDENTITY_PARAM[name])
         out[i] = min(max(_TO_TARGET[name](value), 0.0), 1.0)
     return out
 
@@ -98,44 +113,40 @@ def weak_augment_config(cfg: AugmentConfig) -> AugmentConfig:
     towards the identity parameter by the same factor (0 → no augmentation).
     """
     s = cfg.weak_scale
-    weak = {name: _weaken(getattr(cfg, name), _IDENTITY_PARAM[name], s)
-            for name in ILLUM_TARGET_NAMES if name != "fpm"}  # fmt: skip
+    weak = {name: _weaken(getattr(cfg, name), IDENTITY_PARAM[name], s) for name in ORDER}
     fpm = replace(cfg.fpm, p=cfg.fpm.p * s, lambda_max=cfg.fpm.lambda_max * s)
     return replace(cfg, fpm=fpm, **weak)
 
 
-# --- the transforms: (image (H, W) float32 in [0, 1], strength, box, rng) → image -------
+# --- drawing ---------------------------------------------------------------------------
 
 
-def _brightness(x: np.ndarray, b: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    return x + np.float32(b)
+@dataclass(frozen=True)
+class ViewAugment:
+    """Everything random about one view's photometric augmentation.
+
+    Attributes:
+        applied: transform name → strength, for the transforms that fire (and ``fpm`` → λ);
+            the illumination targets are :func:`illum_targets` of it.
+        flare: ``(cx, cy, radius, angle_rad)`` of the glint in input pixels, if it fires.
+        erase: ``(y0, y1, x0, x1, grey)`` of the filled rectangle (end exclusive), if it fires.
+        motion_kernel: ``(n, n)`` float32 line kernel summing to 1, if motion blur fires.
+        noise_seeds: ``gauss_noise`` / ``iso_noise`` → the seed of its noise field.
+    """
+
+    applied: dict[str, float] = field(default_factory=dict)
+    flare: tuple[float, float, float, float] | None = None
+    erase: tuple[int, int, int, int, float] | None = None
+    motion_kernel: np.ndarray | None = None
+    noise_seeds: dict[str, int] = field(default_factory=dict)
+
+    def illum(self) -> np.ndarray:
+        """The illumination targets ``(K,)`` float32."""
+        return illum_targets(self.applied)
 
 
-def _contrast(x: np.ndarray, c: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    mean = np.float32(x.mean())
-    return (x - mean) * np.float32(c) + mean
-
-
-def _gamma(x: np.ndarray, g: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    return np.power(np.clip(x, 0.0, 1.0), np.float32(g))
-
-
-def _gauss_noise(x: np.ndarray, s: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    return x + np.float32(s) * rng.standard_normal(x.shape, dtype=np.float32)
-
-
-def _iso_noise(x: np.ndarray, a: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    """Sensor-like noise: shot noise ∝ √signal plus read noise, both scaled by ``a``."""
-    shot = np.sqrt(np.clip(x, 0.0, 1.0)) * np.float32(0.08 * a)
-    read = np.float32(0.02 * a)
-    return x + (shot + read) * rng.standard_normal(x.shape, dtype=np.float32)
-
-
-def _blur(x: np.ndarray, s: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    return cv2.GaussianBlur(x, (0, 0), sigmaX=s, borderType=cv2.BORDER_REFLECT)
-
-
-def _motion_kernel(length: int, angle_rad: float) -> np.ndarray:
+def motion_kernel(length: int, angle_rad: float) -> np.ndarray:
+    """``(length, length)`` float32: a 1-px line through the centre at ``angle_rad``, sum 1."""
     kernel = np.zeros((length, length), dtype=np.float32)
     c = (length - 1) / 2
     dx, dy = math.cos(angle_rad) * c, math.sin(angle_rad) * c
@@ -145,19 +156,137 @@ def _motion_kernel(length: int, angle_rad: float) -> np.ndarray:
     return kernel / kernel.sum()
 
 
-def _motion_blur(x: np.ndarray, n: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    kernel = _motion_kernel(int(n), rng.uniform(0.0, math.pi))
-    return cv2.filter2D(x, -1, kernel, borderType=cv2.BORDER_REFLECT)
-
-
-def _flare(x: np.ndarray, peak: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    """A sun glint inside the box: a round glow of height ``peak`` and a thin glare streak."""
-    h, w = x.shape
+def _flare_place(rng: np.random.Generator, box: Box) -> tuple[float, float, float, float]:
     x1, y1, x2, y2 = box
     side = max(x2 - x1, y2 - y1, 1.0)
     cx, cy = rng.uniform(x1, x2), rng.uniform(y1, y2)
     radius = rng.uniform(0.05, 0.25) * side
-    angle = rng.uniform(0.0, math.pi)
+    return float(cx), float(cy), float(radius), float(rng.uniform(0.0, math.pi))
+
+
+def _erase_place(
+    rng: np.random.Generator, frac: float, box: Box, shape: tuple[int, int]
+) -> tuple[int, int, int, int, float]:
+    """A rectangle of ``frac`` of the box area (aspect log-uniform in [1/3, 3]) inside it."""
+    h, w = shape
+    x1, y1, x2, y2 = (max(box[0], 0.0), max(box[1], 0.0), min(box[2], w), min(box[3], h))
+    bw, bh = max(x2 - x1, 1.0), max(y2 - y1, 1.0)
+    aspect = math.exp(rng.uniform(math.log(1 / 3), math.log(3)))
+    ew = min(math.sqrt(frac * bw * bh * aspect), bw)
+    eh = min(frac * bw * bh / ew, bh)
+    ex, ey = rng.uniform(x1, x2 - ew), rng.uniform(y1, y2 - eh)
+    return int(ey), int(math.ceil(ey + eh)), int(ex), int(math.ceil(ex + ew)), float(rng.uniform())
+
+
+def _strength(name: str, t: TransformConfig, rng: np.random.Generator) -> tuple[bool, float]:
+    """The coin and strength of one transform (odd motion-blur length, integer JPEG quality)."""
+    fire = bool(rng.uniform() < t.p)
+    value = float(rng.uniform(t.low, t.high))
+    if name == "motion_blur":
+        value = float(2 * round((value - 1) / 2) + 1)  # odd: the kernel stays centred
+    elif name == "jpeg":
+        value = float(round(value))
+    return fire, value
+
+
+def draw_photometric(
+    cfg: AugmentConfig, rng: np.random.Generator, box: Box, shape: tuple[int, int]
+) -> ViewAugment:
+    """Draw the photometric transforms of one view (no FPM; see :func:`draw_view_augment`)."""
+    applied: dict[str, float] = {}
+    extras: dict[str, object] = {"noise_seeds": {}}
+    for name in ORDER:
+        fire, value = _strength(name, getattr(cfg, name), rng)
+        seed = int(rng.integers(2**63))
+        if not (cfg.enabled and fire) or value == IDENTITY_PARAM[name]:
+            continue
+        if name == "motion_blur" and value < 3:
+            continue
+        applied[name] = value
+        sub = np.random.default_rng(seed)
+        if name == "flare":
+            extras["flare"] = _flare_place(sub, box)
+        elif name == "erase":
+            extras["erase"] = _erase_place(sub, value, box, shape)
+        elif name == "motion_blur":
+            extras["motion_kernel"] = motion_kernel(int(value), sub.uniform(0.0, math.pi))
+        elif name in ("gauss_noise", "iso_noise"):
+            extras["noise_seeds"][name] = seed  # type: ignore[index]
+    return ViewAugment(applied, **extras)  # type: ignore[arg-type]
+
+
+def draw_view_augment(
+    cfg: AugmentConfig,
+    rng: np.random.Generator,
+    box: Box,
+    shape: tuple[int, int],
+    fpm_possible: bool = True,
+) -> ViewAugment:
+    """Draw one view's augmentation: FPM and the photometric transforms.
+
+    Args:
+        cfg: probabilities and ranges; with ``cfg.enabled`` False everything is drawn as
+            usual but nothing applies (the stream does not depend on it).
+        rng: the view's generator. The FPM coin and λ come first, then for every
+            transform its coin, its strength and the seed of its own sub-generator
+            (placement, kernel angle, noise field) — drawn whether or not it fires, so
+            one transform's probability does not shift the others' draws.
+        box: the target's box in this crop's pixels (flare and erase stay inside it).
+        shape: ``(H, W)`` of the crop.
+        fpm_possible: False when there is no FPM partner image.
+    """
+    fire = rng.uniform() < cfg.fpm.p
+    lam = float(rng.uniform(0.0, cfg.fpm.lambda_max))
+    aug = draw_photometric(cfg, rng, box, shape)
+    if cfg.enabled and fire and lam > 0.0 and fpm_possible:
+        return replace(aug, applied={"fpm": lam, **aug.applied})
+    return aug
+
+
+# --- applying (numpy/OpenCV): (image (H, W) float32 in [0, 1], strength, draw) → image ---
+
+
+def _brightness(x: np.ndarray, b: float, aug: ViewAugment) -> np.ndarray:
+    return x + np.float32(b)
+
+
+def _contrast(x: np.ndarray, c: float, aug: ViewAugment) -> np.ndarray:
+    mean = np.float32(x.mean())
+    return (x - mean) * np.float32(c) + mean
+
+
+def _gamma(x: np.ndarray, g: float, aug: ViewAugment) -> np.ndarray:
+    return np.power(np.clip(x, 0.0, 1.0), np.float32(g))
+
+
+def noise_field(seed: int, shape: tuple[int, int]) -> np.ndarray:
+    """The standard normal field ``shape`` float32 of a noise transform's seed (numpy path)."""
+    return np.random.default_rng(seed).standard_normal(shape, dtype=np.float32)
+
+
+def _gauss_noise(x: np.ndarray, s: float, aug: ViewAugment) -> np.ndarray:
+    return x + np.float32(s) * noise_field(aug.noise_seeds["gauss_noise"], x.shape)
+
+
+def _iso_noise(x: np.ndarray, a: float, aug: ViewAugment) -> np.ndarray:
+    """Sensor-like noise: shot noise ∝ √signal plus read noise, both scaled by ``a``."""
+    shot = np.sqrt(np.clip(x, 0.0, 1.0)) * np.float32(0.08 * a)
+    read = np.float32(0.02 * a)
+    return x + (shot + read) * noise_field(aug.noise_seeds["iso_noise"], x.shape)
+
+
+def _blur(x: np.ndarray, s: float, aug: ViewAugment) -> np.ndarray:
+    return cv2.GaussianBlur(x, (0, 0), sigmaX=s, borderType=cv2.BORDER_REFLECT)
+
+
+def _motion_blur(x: np.ndarray, n: float, aug: ViewAugment) -> np.ndarray:
+    return cv2.filter2D(x, -1, aug.motion_kernel, borderType=cv2.BORDER_REFLECT)
+
+
+def _flare(x: np.ndarray, peak: float, aug: ViewAugment) -> np.ndarray:
+    """A sun glint: a round glow of height ``peak`` and a thin glare streak."""
+    h, w = x.shape
+    cx, cy, radius, angle = aug.flare  # type: ignore[misc]
     dy = np.arange(h, dtype=np.float32)[:, None] - np.float32(cy)  # (H, 1)
     dx = np.arange(w, dtype=np.float32)[None, :] - np.float32(cx)  # (1, W)
     glow = np.exp(-(dx * dx + dy * dy) / np.float32(2 * radius * radius))
@@ -168,68 +297,63 @@ def _flare(x: np.ndarray, peak: float, box: Box, rng: np.random.Generator) -> np
     return x + np.float32(peak) * (glow + np.float32(0.5) * streak)
 
 
-def _erase(x: np.ndarray, frac: float, box: Box, rng: np.random.Generator) -> np.ndarray:
-    """Fill a rectangle of ``frac`` of the box area, inside the box, with a random grey."""
-    h, w = x.shape
-    x1, y1, x2, y2 = (max(box[0], 0.0), max(box[1], 0.0), min(box[2], w), min(box[3], h))
-    bw, bh = max(x2 - x1, 1.0), max(y2 - y1, 1.0)
-    aspect = math.exp(rng.uniform(math.log(1 / 3), math.log(3)))
-    ew = min(math.sqrt(frac * bw * bh * aspect), bw)
-    eh = min(frac * bw * bh / ew, bh)
-    ex, ey = rng.uniform(x1, x2 - ew), rng.uniform(y1, y2 - eh)
+def _erase(x: np.ndarray, frac: float, aug: ViewAugment) -> np.ndarray:
+    y0, y1, x0, x1, grey = aug.erase  # type: ignore[misc]
     out = x.copy()
-    out[int(ey) : int(math.ceil(ey + eh)), int(ex) : int(math.ceil(ex + ew))] = rng.uniform()
+    out[y0:y1, x0:x1] = grey
     return out
 
 
-def _jpeg(x: np.ndarray, q: float, box: Box, rng: np.random.Generator) -> np.ndarray:
+def _jpeg(x: np.ndarray, q: float, aug: ViewAugment) -> np.ndarray:
     as_u8 = (np.clip(x, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
     ok, buf = cv2.imencode(".jpg", as_u8, [cv2.IMWRITE_JPEG_QUALITY, int(q)])
     assert ok, "cv2.imencode failed on a valid uint8 image"
     return cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE).astype(np.float32) / np.float32(255.0)
 
 
-_TRANSFORMS: tuple[tuple[str, Callable[..., np.ndarray]], ...] = (
-    ("brightness", _brightness), ("contrast", _contrast), ("gamma", _gamma),
-    ("flare", _flare), ("erase", _erase), ("blur", _blur), ("motion_blur", _motion_blur),
-    ("gauss_noise", _gauss_noise), ("iso_noise", _iso_noise), ("jpeg", _jpeg),
-)  # fmt: skip
-"""Application order (the targets keep the order of ILLUM_TARGET_NAMES)."""
+_TRANSFORMS: dict[str, Callable[[np.ndarray, float, ViewAugment], np.ndarray]] = {
+    "brightness": _brightness, "contrast": _contrast, "gamma": _gamma, "flare": _flare,
+    "erase": _erase, "blur": _blur, "motion_blur": _motion_blur, "gauss_noise": _gauss_noise,
+    "iso_noise": _iso_noise, "jpeg": _jpeg,
+}  # fmt: skip
+
+
+def apply_view_augment(
+    image: np.ndarray,
+    aug: ViewAugment,
+    partner: Callable[[], np.ndarray] | None = None,
+    fpm_window: float = 0.1,
+) -> np.ndarray:
+    """Apply a drawn augmentation: FPM (with ``partner()``, uint8), then :data:`ORDER`.
+
+    Args:
+        image: ``(H, W)`` float32 grayscale in [0, 1] (not modified).
+    Returns:
+        The augmented ``(H, W)`` float32 image clipped to [0, 1].
+    """
+    out = image
+    if "fpm" in aug.applied:
+        out = fourier_amplitude_mix(out, partner(), aug.applied["fpm"], fpm_window)
+    for name in ORDER:
+        if name in aug.applied:
+            out = _TRANSFORMS[name](out, aug.applied[name], aug)
+    return np.clip(out, 0.0, 1.0).astype(np.float32, copy=False)
 
 
 def apply_photometric(
     image: np.ndarray, box: Box, cfg: AugmentConfig, rng: np.random.Generator
 ) -> tuple[np.ndarray, dict[str, float]]:
-    """Augment a crop and report what was applied.
+    """Draw and apply the photometric transforms (no FPM) to a crop.
 
     Args:
         image: ``(H, W)`` float32 grayscale in [0, 1] (not modified).
-        box: the target's box in this crop's pixels (flare and erase stay inside it).
-        cfg: probabilities and ranges; ``cfg.enabled`` False returns the image unchanged.
-        rng: the view's generator. Every transform draws its coin and strength whether
-            or not it fires, so one transform's probability does not shift the others.
+        box: the target's box in this crop's pixels.
+        cfg: probabilities and ranges. rng: the view's generator.
     Returns:
-        The augmented image ``(H, W)`` float32 clipped to [0, 1], and the applied
-        parameters (name → value, only for transforms that fired).
+        The augmented image and the applied parameters (name → value, fired only).
     """
-    applied: dict[str, float] = {}
-    out = image
-    for name, transform in _TRANSFORMS:
-        t: TransformConfig = getattr(cfg, name)
-        fire = rng.uniform() < t.p
-        value = float(rng.uniform(t.low, t.high))
-        sub = np.random.default_rng(rng.integers(2**63))
-        if name == "motion_blur":
-            value = float(2 * round((value - 1) / 2) + 1)  # odd: the kernel stays centred
-        elif name == "jpeg":
-            value = float(round(value))
-        if not (cfg.enabled and fire) or value == _IDENTITY_PARAM[name]:
-            continue
-        if name == "motion_blur" and value < 3:
-            continue
-        out = transform(out, value, box, sub)
-        applied[name] = value
-    return np.clip(out, 0.0, 1.0).astype(np.float32, copy=False), applied
+    aug = draw_photometric(cfg, rng, box, image.shape)
+    return apply_view_augment(image, aug), aug.applied
 
 
 def augment_view(
@@ -239,16 +363,10 @@ def augment_view(
     rng: np.random.Generator,
     partner: Callable[[], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """FPM (with the image ``partner()`` returns, uint8) then :func:`apply_photometric`.
+    """FPM (with the image ``partner()`` returns, uint8) then the photometric transforms.
 
     Returns the augmented ``(H, W)`` float32 image in [0, 1] and its illumination
     targets ``(K,)`` (neutral when ``cfg.enabled`` is False).
     """
-    fire = rng.uniform() < cfg.fpm.p
-    lam = float(rng.uniform(0.0, cfg.fpm.lambda_max))
-    applied: dict[str, float] = {}
-    if cfg.enabled and fire and lam > 0.0 and partner is not None:
-        image = fourier_amplitude_mix(image, partner(), lam, cfg.fpm.window)
-        applied["fpm"] = lam
-    image, more = apply_photometric(image, box, cfg, rng)
-    return image, illum_targets({**applied, **more})
+    aug = draw_view_augment(cfg, rng, box, image.shape, fpm_possible=partner is not None)
+    return apply_view_augment(image, aug, partner, cfg.fpm.window), aug.illum()

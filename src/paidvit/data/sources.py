@@ -1,9 +1,11 @@
 """Where a sample's pixels come from: the raw SPEED+ files (this module) or a crop cache.
 
 A source opens one record and gives the target outline, the mask (as an
-:class:`~paidvit.data.images.ImageSource`) and, once the views' crops are known, the
-image to warp each view from. The raw source decodes the JPEG once per sample at the
-largest reduction that every view's crop allows (``data.reduced_decode``).
+:class:`~paidvit.data.images.ImageSource`, only when mask targets are wanted) and, once
+the views' crops are known, the image to warp each view from. The raw source decodes the
+JPEG once per sample at the largest reduction that every view's crop allows
+(``data.reduced_decode``), and takes the mask's outline and pixels from the split's
+:class:`~paidvit.data.mask_index.MaskIndex` when it has the mask (else from the PNG).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from ..errors import UserError
 from ..geometry import resize_affine
 from .fpm import PARTNER_REDUCTION
 from .images import ImageSource, mask_outline, read_gray, read_mask, reduction_for
+from .mask_index import MaskIndex
 from .speedplus import Camera, SampleRecord
 from .views import Outline, ViewGeometry, keypoint_outline, mask_outline_points
 
@@ -36,7 +39,8 @@ class OpenedSample:
 
     Attributes:
         outline: the target outline in full-image pixels.
-        mask: the binarised mask (0/255) or None when the record has none.
+        mask: the binarised mask (0/255), or None when the record has none or no mask
+            target is wanted.
         images: ``(views, out_size) → one ImageSource per view`` to warp it from.
     """
 
@@ -90,19 +94,39 @@ class RawSource:
         reduced_decode: decode JPEGs at reduced scale when every view's crop allows.
         rotated_views: the mask outline must bound the mask in rotated frames (the
             convex hull); False takes the bounding rectangle's corners (cheaper).
+        mask_index: where to read masks without decoding them (None: decode the PNGs).
+        mask_targets: give the mask (for mask targets); False reads only the outline.
     """
 
-    def __init__(self, camera: Camera, reduced_decode: bool, rotated_views: bool = True) -> None:
+    def __init__(
+        self,
+        camera: Camera,
+        reduced_decode: bool,
+        rotated_views: bool = True,
+        mask_index: MaskIndex | None = None,
+        mask_targets: bool = True,
+    ) -> None:
         self.camera = camera
         self.reduced_decode = reduced_decode
         self.rotated_views = rotated_views
+        self.mask_index, self.mask_targets = mask_index, mask_targets
+
+    def _mask(self, record: SampleRecord) -> tuple[np.ndarray | None, ImageSource | None]:
+        """The mask's outline points (hull or box corners) and, if wanted, its pixels."""
+        entry = self.mask_index.entry(record.mask_path) if self.mask_index is not None else None
+        if entry is not None:
+            hull = entry.hull if self.rotated_views else entry.corners()
+            return hull, entry.box_source() if self.mask_targets else None
+        with _damaged_file_hint(record):
+            mask = read_mask(record.mask_path)
+        pixels = ImageSource(mask, _FULL) if self.mask_targets else None
+        return mask_outline(mask, self.rotated_views), pixels
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
-        with _damaged_file_hint(record):
-            mask = read_mask(record.mask_path) if record.mask_path is not None else None
-        hull = mask_outline(mask, self.rotated_views) if mask is not None else None
+        hull, mask_source = None, None
+        if record.mask_path is not None:
+            hull, mask_source = self._mask(record)
         outline = outline_of(hull, record, R_cam_obj, t_cam_obj, self.camera)
-        mask_source = ImageSource(mask, _FULL) if mask is not None else None
 
         def images(geoms: list[ViewGeometry], out_size: int) -> list[ImageSource]:
             return [self.decode(record, geoms, out_size)] * len(geoms)

@@ -8,6 +8,11 @@ mask head (``loss.mask > 0``) refuses a training split without masks
 (:func:`require_masks`). Validation covers
 ``data.val_split`` and every ``eval.domains`` split present in the root (lightbox and
 sunlamp when they are there).
+
+Masks come from each split's mask index (``data.mask_index``; rank 0 builds it when
+missing or stale, :func:`paidvit.data.mask_index.ensure_mask_index`); only the training
+set of a stage with a mask head builds mask targets. ``data.augment_device`` decides
+where the training views are augmented (:func:`augment_on_device`).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from ..config import Config
 from ..data import (
@@ -32,6 +38,8 @@ from ..data import (
     prepare_records,
     write_skipped,
 )
+from ..data.gpu_augment import DeviceAugment
+from ..data.mask_index import MaskIndex, ensure_mask_index
 from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..models import backbone_mean_std
@@ -54,11 +62,18 @@ class ValSplit:
 
 @dataclass
 class TrainData:
-    """The training loader, its length in batches per epoch, and the validation splits."""
+    """The training loader, its length in batches per epoch, the validation splits, and
+    what augments a training batch on the device (None: the workers did)."""
 
     train: PoseLoader
     steps_per_epoch: int
     val: list[ValSplit]
+    device_augment: DeviceAugment | None = None
+
+    def to_device(self, batch: PoseBatch, device: torch.device) -> PoseBatch:
+        """A training batch on ``device``, its photometric augmentation applied."""
+        batch = batch.to(device, non_blocking=True)
+        return batch if self.device_augment is None else self.device_augment(batch)
 
     def train_batches(self, epoch: int, start_batch: int = 0) -> Iterator[PoseBatch]:
         """The batches of ``epoch`` from batch ``start_batch`` on (exactly those of a full epoch).
@@ -122,10 +137,37 @@ def _write_skipped(root: SpeedPlusRoot, kept: dict[str, list[SampleRecord]], run
     logger.warning("skipped dataset entries are listed in %s", path)
 
 
+def augment_on_device(mode: str, device: torch.device) -> bool:
+    """``data.augment_device`` → whether training views are augmented on ``device``.
+
+    ``cpu``: in the workers. ``auto``: on the device when it is a GPU, else in the
+    workers. ``cuda``: on the training device whatever it is (on a CPU-only machine the
+    batched torch path then runs on the CPU, in the training process; a warning says so).
+    """
+    if mode == "cpu" or (mode == "auto" and device.type != "cuda"):
+        return False
+    if device.type != "cuda":
+        logger.warning("data.augment_device=cuda but training runs on %s: the batched "
+                       "augmentation runs there, in the training process", device)  # fmt: skip
+    return True
+
+
+def _mask_indexes(
+    cfg: Config, root: SpeedPlusRoot, records: dict[str, list[SampleRecord]]
+) -> dict[str, str | None]:
+    """Split → folder of an up-to-date mask index (None: decode the PNGs), on rank 0."""
+    if not cfg.data.mask_index or cfg.data.cache is not None:
+        return dict.fromkeys(records)
+    workers = max(1, cfg.data.num_workers)
+    indexes = {s: ensure_mask_index(root, s, recs, workers) for s, recs in records.items()}
+    return {s: None if index is None else str(index.folder) for s, index in indexes.items()}
+
+
 def _checked_records(
     cfg: Config, env: DistEnv, run_dir: Path, skip_bad: bool
-) -> tuple[SpeedPlusRoot, dict[str, list[SampleRecord]]]:
-    """Records of the training and validation splits, checked on rank 0, on every rank."""
+) -> tuple[SpeedPlusRoot, dict[str, list[SampleRecord]], dict[str, str | None]]:
+    """Records of the training and validation splits, checked on rank 0, on every rank,
+    with the folders of their mask indexes."""
     result: tuple[str, object] = ("ok", None)
     if env.is_main:
         try:
@@ -134,24 +176,32 @@ def _checked_records(
             records = {s: prepare_records(root, s, skip_bad=skip_bad) for s in splits}
             require_masks(cfg, root, splits[0], records[splits[0]])
             _write_skipped(root, records, run_dir)
-            result = ("ok", records)
+            result = ("ok", (records, _mask_indexes(cfg, root, records)))
         except UserError as exc:
             result = ("error", str(exc))
     status, payload = broadcast_object(env, result)
     if status == "error":
         raise UserError(payload)
-    return open_speedplus(cfg.data.root), payload  # type: ignore[return-value]
+    records, indexes = payload  # type: ignore[misc]
+    return open_speedplus(cfg.data.root), records, indexes
 
 
 def _dataset(
-    cfg: Config, root: SpeedPlusRoot, records: list[SampleRecord], patch_size: int, train: bool
+    cfg: Config,
+    root: SpeedPlusRoot,
+    records: list[SampleRecord],
+    patch_size: int,
+    index: str | None,
+    train: bool,
+    on_device: bool = False,
 ) -> PoseDataset:
     mean, std = backbone_mean_std(cfg.model.backbone)
     return PoseDataset(
         records, root.camera, data_cfg=cfg.data, augment_cfg=cfg.augment,
         img_size=cfg.model.backbone.img_size, patch_size=patch_size, mean=mean, std=std,
         train=train, seed=cfg.train.seed, rotation_target=cfg.model.rotation_target,
-        depth_ref_m=cfg.model.depth_ref_m,
+        depth_ref_m=cfg.model.depth_ref_m, mask_index=None if index is None else MaskIndex(index),
+        mask_targets=train and cfg.loss.mask > 0, augment_on_device=on_device,
     )  # fmt: skip
 
 
@@ -163,10 +213,12 @@ def build_train_data(
     Raises :class:`UserError` (one line, on every rank) for a missing or broken dataset
     unless ``skip_bad``, and when the training split has less than one global batch.
     """
-    root, records = _checked_records(cfg, env, run_dir, skip_bad)
+    root, records, indexes = _checked_records(cfg, env, run_dir, skip_bad)
     train_split = canonical_split(cfg.data.train_split)
     tc, workers = cfg.train, cfg.data.num_workers
-    train_set = _dataset(cfg, root, records.pop(train_split), patch_size, train=True)
+    on_device = augment_on_device(cfg.data.augment_device, env.device)
+    train_set = _dataset(cfg, root, records.pop(train_split), patch_size, indexes[train_split],
+                         train=True, on_device=on_device)  # fmt: skip
     steps = batches_per_epoch(len(train_set), env.world_size, tc.batch_size)
     if steps == 0:
         raise UserError(
@@ -179,7 +231,7 @@ def build_train_data(
     )  # fmt: skip
     val = []
     for domain, recs in records.items():
-        dataset = _dataset(cfg, root, recs, patch_size, train=False)
+        dataset = _dataset(cfg, root, recs, patch_size, indexes[domain], train=False)
         loader = build_loader(
             dataset, batch_size=cfg.eval.batch_size, shuffle=False, num_workers=workers,
             seed=tc.seed, world_size=env.world_size, rank=env.rank, drop_last=False,
@@ -189,4 +241,4 @@ def build_train_data(
         "data: %d training samples (%d batches/epoch/rank), validation %s",
         len(train_set), steps, {v.domain: len(v.entries) for v in val},
     )  # fmt: skip
-    return TrainData(train, steps, val)
+    return TrainData(train, steps, val, train_set.device_augment())

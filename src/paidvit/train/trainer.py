@@ -173,7 +173,7 @@ class Trainer:
     def _step(self, batch: PoseBatch) -> tuple[bool, float, dict[str, float], bool]:
         """One batch → ``(finite, mean loss over ranks, mean terms, stop requested)``."""
         tc, p = self.cfg.train, self.progress
-        batch = batch.to(self.env.device, non_blocking=True)
+        batch = self.data.to_device(batch, self.env.device)  # and the device augmentation
         self.scheduler.step_update(p.step + 1)
         try:
             out = self.objective(self.net, batch)  # the network under autocast, losses in fp32
