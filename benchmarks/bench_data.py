@@ -155,13 +155,16 @@ class DeviceAugmentRunner:
 
 
 def gpu_rates(path: Path | None) -> tuple[dict[str, float], str]:
-    """Training samples/s per stage on one GPU and where they come from."""
-    candidates = [path] if path else sorted(RESULTS_DIR.glob("gpu-check-*.json"))
+    """Training samples/s per stage on one GPU (G0, G3) and where they come from: the
+    newest GPU-check result (not a smoke run) with its step rates, else the estimate."""
+    candidates = [path] if path else sorted(RESULTS_DIR.glob("gpu-check-2*.json"))
     for candidate in reversed(candidates):
         result = json.loads(candidate.read_text())
-        rates = result.get("loader_reference", {}).get("samples_per_s")
-        if rates:
-            return rates, f"measured by gpu_check on {result['machine']['gpu']} ({candidate.name})"
+        steps = result.get("sections", {}).get("steps", {})
+        rates = steps.get("loader_reference", {}).get("samples_per_s", {})
+        if not result.get("smoke") and {"g0", "g3"} <= set(rates):
+            gpu = result["sections"]["environment"].get("gpu")
+            return rates, f"measured by gpu_check on {gpu} ({candidate.name}, bf16, batch 24)"
     return H100_ESTIMATE, "ESTIMATED for one H100 SXM (not measured; see bench_data.H100_ESTIMATE)"
 
 

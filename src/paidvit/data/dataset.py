@@ -63,7 +63,7 @@ from .photometric import (
 )
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
-from .views import ViewGeometry, draw_jitter, keypoints_in_input, view_geometry
+from .views import ViewGeometry, draw_jitter, keypoints_in_inputs, view_geometry
 
 logger = logging.getLogger(__name__)
 
@@ -237,6 +237,9 @@ class PoseDataset(Dataset):
         crop = torch.stack([g.crop for g in geoms])
         K, dist = self.camera.K.expand(len(geoms), 3, 3), self.camera.dist.expand(len(geoms), 5)
         U, r6d = encode_pose(R, t, K, dist, crop, self.depth_ref_m, self.rotation_target)
+        keypoints = keypoints_in_inputs(R, t, crop, self.camera, self.img_size)  # (V, 11, 2)
+        fields = [x.to(torch.float32) for x in (crop, K, dist, R, t, U, r6d, keypoints)]
+        names = ("crop", "K", "dist", "R_cam_obj", "t_cam_obj", "U", "r6d", "keypoints")
         out = []
         for i, g in enumerate(geoms):
             m = self.mask_size
@@ -245,10 +248,7 @@ class PoseDataset(Dataset):
             else:
                 A = g.image_to_input(self.img_size)
                 mask_t = torch.from_numpy(mask_target(mask, A, self.img_size, m))[None]
-            view = {"crop": crop[i], "K": K[i], "dist": dist[i], "R_cam_obj": R[i],
-                    "t_cam_obj": t[i], "U": U[i], "r6d": r6d[i],
-                    "keypoints": keypoints_in_input(g, self.camera, self.img_size)}  # fmt: skip
-            view = {k: v.to(torch.float32) for k, v in view.items()}
+            view = {name: f[i] for name, f in zip(names, fields, strict=True)}
             view["mask"] = mask_t
             view["has_mask"] = torch.tensor(mask is not None)
             out.append(view)

@@ -11,6 +11,7 @@ source's inverse, so every view is resampled exactly once from whatever was deco
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import cv2
@@ -39,6 +40,11 @@ class ImageSource:
 
     pixels: np.ndarray
     from_image: Tensor
+
+    @cached_property
+    def to_image(self) -> Tensor:
+        """``(2, 3)`` the inverse affine, ``pixels`` coordinates → full-image pixels."""
+        return invert_affine(self.from_image)
 
 
 def reduction_for(min_crop_side_px: float, out_size: int) -> int:
@@ -109,7 +115,7 @@ def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray
         image_to_out: ``(2, 3)`` float64 affine from full-image pixels to output pixels.
     Pixels outside the decoded array are 0. Bilinear interpolation.
     """
-    M = compose_affine(image_to_out, invert_affine(source.from_image))
+    M = compose_affine(image_to_out, source.to_image)
     return cv2.warpAffine(
         source.pixels, M.numpy(), (out_size, out_size), flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0,

@@ -178,26 +178,27 @@ def _erase_place(
     return int(ey), int(math.ceil(ey + eh)), int(ex), int(math.ceil(ex + ew)), float(rng.uniform())
 
 
-def _strength(name: str, t: TransformConfig, rng: np.random.Generator) -> tuple[bool, float]:
-    """The coin and strength of one transform (odd motion-blur length, integer JPEG quality)."""
-    fire = bool(rng.uniform() < t.p)
-    value = float(rng.uniform(t.low, t.high))
+def _strength(name: str, t: TransformConfig, coin: float, fraction: float) -> tuple[bool, float]:
+    """Whether a transform fires and its strength ``low + fraction · (high − low)`` (odd
+    motion-blur length, integer JPEG quality), from two uniform numbers in [0, 1)."""
+    value = t.low + fraction * (t.high - t.low)
     if name == "motion_blur":
         value = float(2 * round((value - 1) / 2) + 1)  # odd: the kernel stays centred
     elif name == "jpeg":
         value = float(round(value))
-    return fire, value
+    return bool(coin < t.p), float(value)
 
 
 def draw_photometric(
     cfg: AugmentConfig, rng: np.random.Generator, box: Box, shape: tuple[int, int]
 ) -> ViewAugment:
     """Draw the photometric transforms of one view (no FPM; see :func:`draw_view_augment`)."""
+    uniform = rng.random((len(ORDER), 2))  # (coin, strength fraction) per transform
+    seeds = rng.integers(2**63, size=len(ORDER))
     applied: dict[str, float] = {}
     extras: dict[str, object] = {"noise_seeds": {}}
-    for name in ORDER:
-        fire, value = _strength(name, getattr(cfg, name), rng)
-        seed = int(rng.integers(2**63))
+    for name, (coin, fraction), seed in zip(ORDER, uniform, seeds.tolist(), strict=True):
+        fire, value = _strength(name, getattr(cfg, name), coin, fraction)
         if not (cfg.enabled and fire) or value == IDENTITY_PARAM[name]:
             continue
         if name == "motion_blur" and value < 3:
@@ -227,10 +228,11 @@ def draw_view_augment(
     Args:
         cfg: probabilities and ranges; with ``cfg.enabled`` False everything is drawn as
             usual but nothing applies (the stream does not depend on it).
-        rng: the view's generator. The FPM coin and λ come first, then for every
-            transform its coin, its strength and the seed of its own sub-generator
-            (placement, kernel angle, noise field) — drawn whether or not it fires, so
-            one transform's probability does not shift the others' draws.
+        rng: the view's generator. The FPM coin and λ come first, then the coins and
+            strengths of the transforms in :data:`ORDER`, then the seeds of their own
+            sub-generators (placement, kernel angle, noise field) — all drawn whether or
+            not a transform fires, so one transform's probability does not shift the
+            others' draws.
         box: the target's box in this crop's pixels (flare and erase stay inside it).
         shape: ``(H, W)`` of the crop.
         fpm_possible: False when there is no FPM partner image.

@@ -25,7 +25,7 @@ Everything is float64 torch, for one sample.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -78,6 +78,7 @@ class ViewGeometry:
         R_cam_obj: ``(3, 3)`` and t_cam_obj: ``(3,)`` metres, the view's label pose.
         box: ``(4,)`` the target box in the view frame.
         theta_rad: the in-plane angle of the view (0 for the plain view).
+    The affines below are computed once per input size (a sample's views reuse them).
     """
 
     crop: Tensor
@@ -86,15 +87,24 @@ class ViewGeometry:
     t_cam_obj: Tensor
     box: Tensor
     theta_rad: float = 0.0
+    _memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     def image_to_input(self, out_size: int) -> Tensor:
         """``(2, 3)`` affine from full-image pixels to this view's input pixels."""
-        return compose_affine(crop_to_input_affine(self.crop, out_size), self.image_to_view)
+        key = ("image_to_input", out_size)
+        if key not in self._memo:
+            A = crop_to_input_affine(self.crop, out_size)
+            self._memo[key] = compose_affine(A, self.image_to_view)
+        return self._memo[key]
 
     def box_in_input(self, out_size: int) -> tuple[float, float, float, float]:
-        corners = self.box.view(2, 2)
-        x1, y1, x2, y2 = apply_affine(crop_to_input_affine(self.crop, out_size), corners).flatten()
-        return float(x1), float(y1), float(x2), float(y2)
+        """The target box ``(x1, y1, x2, y2)`` in this view's input pixels."""
+        key = ("box_in_input", out_size)
+        if key not in self._memo:
+            corners = self.box.view(2, 2)
+            A = crop_to_input_affine(self.crop, out_size)
+            self._memo[key] = tuple(apply_affine(A, corners).flatten().tolist())
+        return self._memo[key]
 
 
 def points_in_input(
@@ -190,3 +200,15 @@ def keypoints_in_input(geom: ViewGeometry, camera: Camera, out_size: int) -> Ten
     """The Tango keypoints ``(11, 2)`` projected with the view's label pose, input pixels."""
     return points_in_input(_KEYPOINTS_AND_ORIGIN[:-1], geom.R_cam_obj, geom.t_cam_obj, camera.K,
                            camera.dist, geom.crop, out_size)  # fmt: skip
+
+
+def keypoints_in_inputs(
+    R_cam_obj: Tensor, t_cam_obj: Tensor, crop: Tensor, camera: Camera, out_size: int
+) -> Tensor:
+    """:func:`keypoints_in_input` of V views at once: poses ``(V, 3, 3)``, ``(V, 3)`` and
+    crops ``(V, 3)`` → ``(V, 11, 2)``."""
+    V = crop.shape[0]
+    K, dist = camera.K.expand(V, 3, 3), camera.dist.expand(V, 5)
+    return points_in_input(
+        _KEYPOINTS_AND_ORIGIN[:-1], R_cam_obj, t_cam_obj, K, dist, crop, out_size
+    )
