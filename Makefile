@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-slow lint format venv clean demo lab
+.PHONY: test test-slow lint format venv clean demo lab gpu-check
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,12 @@ lab: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The GPU check (docs/benchmarks.md, "GPU check"): at most 8 minutes on one GPU, writes its
+# docs section and benchmarks/results/gpu-check-*.json. On an image that already has CUDA
+# PyTorch and the dependencies (no venv, no network): make gpu-check PY=python3
+gpu-check: $(if $(filter command line,$(origin PY)),,$(STAMP))
+	PYTHONPATH=$(CURDIR)/src$${PYTHONPATH:+:$$PYTHONPATH} $(PY) benchmarks/gpu_check.py --update-docs $(GPU_CHECK_ARGS)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m "slow"

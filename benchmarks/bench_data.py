@@ -222,14 +222,34 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
-def profile(args: argparse.Namespace, stage: str, top: int = 25) -> None:
-    """cProfile of the "raw, after" pipeline of ``stage`` over two epochs (to stdout)."""
-    runner = EpochRunner(dataset(args.data, stage, None, True), args.batch)
+PROFILED = {
+    "decode the JPEG": "images.py:read_gray", "FPM partner (decode at 1/8)": "dataset.py:get",
+    "pose and keypoint targets, mask targets": "dataset.py:_targets",
+    "crop geometry of the views": "views.py:view_geometry", "warps": "images.py:warp",
+    "draw the augmentation": "photometric.py:draw_view_augment",
+    "mask from the index": "sources.py:_mask", "collate": "loader.py:collate_pose_batch",
+}  # fmt: skip
+"""Where the time of a sample goes: label → ``file:function`` (cumulative, overlapping:
+the partner's decode is also counted under "decode the JPEG")."""
+
+
+def profile(args: argparse.Namespace, stage: str, source: str) -> None:
+    """Process-CPU cProfile of the "after" pipeline of ``stage`` over two epochs: the
+    cumulative ms per sample of :data:`PROFILED` (profiling adds its own overhead to the
+    many small calls, so the parts sum to more than the unprofiled time)."""
+    cache = args.data.parent / f"{args.data.name}-cache" if source == "cache" else None
+    runner = EpochRunner(dataset(args.data, stage, cache, True), args.batch)
     runner()
-    prof = cProfile.Profile()
+    prof = cProfile.Profile(time.process_time)
     prof.runcall(lambda: (runner(), runner()))
-    print(f"--- profile: {stage} raw, after ({2 * args.n} samples) ---")
-    pstats.Stats(prof).sort_stats("cumulative").print_stats(top)
+    stats = pstats.Stats(prof).stats  # (file, line, name) → (cc, nc, tt, ct, callers)
+    total = sum(v[2] for v in stats.values())
+    print(f"--- {stage.upper()} {source}, after: {1e3 * total / (2 * args.n):.2f} CPU ms "
+          "per sample under cProfile ---")  # fmt: skip
+    for label, where in PROFILED.items():
+        file, name = where.split(":")
+        ct = sum(v[3] for k, v in stats.items() if k[0].endswith(file) and k[2] == name)
+        print(f"{label:45s} {1e3 * ct / (2 * args.n):6.2f} ms  {100 * ct / total:5.1f} %")
 
 
 def main() -> None:
@@ -239,7 +259,7 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path("/tmp/paidvit-bench-data"))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--gpu-json", type=Path, default=None, help="a gpu_check result")
-    parser.add_argument("--profile", action="store_true", help="print cProfile of G0/G3 after")
+    parser.add_argument("--profile", action="store_true", help="where the time goes (after)")
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
     cv2.setNumThreads(1)
@@ -249,8 +269,8 @@ def main() -> None:
     if not (cache / "meta.json").is_file():
         build_crop_cache(args.data, cache, splits=["train"], size=512, region=2.5)
     if args.profile:
-        for stage in ("g0", "g3"):
-            profile(args, stage)
+        for stage, source in itertools.product(("g0", "g3"), ("raw", "cache")):
+            profile(args, stage, source)
         return
     machine = machine_info(1)
     result = {"n": args.n, "batch": args.batch, "repeats": args.repeats, "machine": machine,

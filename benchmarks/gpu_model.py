@@ -113,7 +113,7 @@ def _batch(ctx: Context, model, cfg, batch: int):
 
     return synthetic_batch(
         batch, img_size=model.img_size, mask_size=model.mask_size[0],
-        num_illum=len(ILLUM_TARGET_NAMES), strong=cfg.data.paired_views,
+        num_illum=len(ILLUM_TARGET_NAMES), weak=cfg.data.paired_views,
         rotated=cfg.data.se2_view, rotation_target=cfg.model.rotation_target,
     ).to(ctx.device)  # fmt: skip
 

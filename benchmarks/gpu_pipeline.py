@@ -197,26 +197,28 @@ def loader(ctx: Context, record: dict[str, Any]) -> None:
         rows.append(_feed_rate(ctx, on_device))
 
 
-def _kill_after_checkpoint(args: list[str], run: Path, at_step: int, timeout: float) -> int:
-    """Start ``paidvit ARGS``; SIGKILL it once a checkpoint at step ≥ ``at_step`` exists."""
+def _checkpoint_step(last: Path) -> int:
+    """The step of ``last.pt`` (0 when it is missing or being replaced)."""
     import torch
 
+    try:
+        return int(torch.load(last, weights_only=True, map_location="cpu")["progress"]["step"])
+    except (FileNotFoundError, EOFError, RuntimeError, KeyError):
+        return 0
+
+
+def _kill_after_checkpoint(args: list[str], run: Path, at_step: int, timeout: float) -> int:
+    """Start ``paidvit ARGS``; SIGKILL it once a checkpoint at step ≥ ``at_step`` exists;
+    returns the step of the checkpoint it left (what ``--resume`` continues from)."""
     last = run / "checkpoints" / "last.pt"
     proc = subprocess.Popen([sys.executable, "-m", "paidvit", *args], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, env=_env())  # fmt: skip
-    deadline, step = time.monotonic() + timeout, 0
+    deadline = time.monotonic() + timeout
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            if last.is_file():
-                try:
-                    step = torch.load(last, weights_only=True, map_location="cpu")["progress"][
-                        "step"
-                    ]
-                except (EOFError, RuntimeError, KeyError):
-                    step = 0  # read while it was being replaced
-                if step >= at_step:
-                    proc.send_signal(signal.SIGKILL)
-                    break
+            if last.is_file() and _checkpoint_step(last) >= at_step:
+                proc.send_signal(signal.SIGKILL)
+                break
             time.sleep(0.5)
     finally:
         if proc.poll() is None:
@@ -225,7 +227,7 @@ def _kill_after_checkpoint(args: list[str], run: Path, at_step: int, timeout: fl
     if proc.returncode != -signal.SIGKILL:
         raise RuntimeError(f"training ended with {proc.returncode} before step {at_step}: "
                            f"{(err.strip().splitlines() or ['no output'])[-1]}")  # fmt: skip
-    return step
+    return _checkpoint_step(last)
 
 
 def _train_args(ctx: Context, run: Path) -> list[str]:

@@ -40,9 +40,7 @@ from ..files import (
     write_json,
 )
 from ..geometry import (
-    apply_affine,
     crop_to_input_affine,
-    invert_affine,
     resize_affine,
     speedplus_label_to_pose,
 )
@@ -210,15 +208,19 @@ def build_crop_cache(
     return out
 
 
-def _covered(geom: ViewGeometry, out_size: int, region: Tensor, size: int, camera: Camera) -> bool:
+def _covered(
+    geom: ViewGeometry, out_size: int, region: np.ndarray, size: int, camera: Camera
+) -> bool:
     """Whether the part of the view's footprint inside the image lies in the cached region
-    ``(cx, cy, L)`` stored at ``size`` pixels, with one stored pixel of margin."""
+    ``(cx, cy, L)`` stored at ``size`` pixels, with one stored pixel of margin (a bounds
+    check on the 4 corners, in numpy: it runs for every view)."""
     s = out_size - 0.5
-    corners = torch.tensor([[-0.5, -0.5], [s, -0.5], [-0.5, s], [s, s]], dtype=torch.float64)
-    foot = apply_affine(invert_affine(geom.image_to_input(out_size)), corners)  # (4, 2)
+    corners = np.array([[-0.5, -0.5], [s, -0.5], [-0.5, s], [s, s]])
+    A = geom.image_to_input(out_size).numpy()
+    foot = (corners - A[:, 2]) @ np.linalg.inv(A[:, :2]).T  # (4, 2) full-image pixels
     w, h = camera.image_size
-    lo = torch.maximum(foot.amin(0), torch.tensor([-0.5, -0.5], dtype=torch.float64))
-    hi = torch.minimum(foot.amax(0), torch.tensor([w - 0.5, h - 0.5], dtype=torch.float64))
+    lo = np.maximum(foot.min(0), -0.5)
+    hi = np.minimum(foot.max(0), (w - 0.5, h - 0.5))
     if (hi <= lo).any():
         return True  # the view sees nothing of the image: zeros either way
     half = region[2] / 2 - region[2] / size
@@ -291,6 +293,7 @@ class CacheSource:
                    else outline_of(None, record, R_cam_obj, t_cam_obj, self.camera))  # fmt: skip
         region = torch.tensor(entry["region"], dtype=torch.float64)
         region_affine = crop_to_input_affine(region, self.size)
+        region_np = np.asarray(entry["region"], dtype=np.float64)
         mask = None
         if entry["has_mask"] and self.mask_targets:
             bits = np.unpackbits(masks[row], axis=-1)[:, : self.size]
@@ -304,7 +307,7 @@ class CacheSource:
             for g in geoms:
                 if float(g.crop[2]) >= THUMB_REDUCTION * out_size and g.crop[2] > region[2]:
                     out.append(thumb)
-                elif _covered(g, out_size, region, self.size, self.camera):
+                elif _covered(g, out_size, region_np, self.size, self.camera):
                     out.append(cached)
                 else:
                     logger.debug("%s: view leaves the cached region; raw decode", record.filename)
