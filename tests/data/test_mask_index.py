@@ -25,6 +25,7 @@ from paidvit.data.mask_index import (
     open_mask_indexes,
     write_mask_index,
 )
+from paidvit.errors import UserError
 
 from .conftest import make_dataset
 
@@ -143,3 +144,19 @@ def test_cli_check_writes_the_indexes(broken_copy: Path, capsys) -> None:
         assert f"mask index: {folder}" in out
         index = MaskIndex(folder)
         assert not index.stale(root.split(split))
+
+
+def test_a_damaged_mask_is_left_out_and_refused_when_its_sample_loads(
+    indexed: Path, tmp_path: Path, caplog
+) -> None:
+    root = open_speedplus(indexed)
+    records = root.split("train")
+    damaged = records[5].mask_path
+    damaged.write_bytes(damaged.read_bytes()[:-20])  # no IEND chunk
+    with caplog.at_level(logging.WARNING):
+        index = MaskIndex(write_mask_index(records, tmp_path / "index", progress=False))
+    assert index.entry(damaged) is None and index.entry(records[4].mask_path) is not None
+    assert "1 mask(s) left out" in caplog.text and damaged.name in caplog.text
+    ds = make_dataset(root, data=G3, img_size=64, mask_index=index)
+    with pytest.raises(UserError, match=f"{damaged.name}.*train entry 5"):
+        ds[5]

@@ -36,6 +36,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..errors import UserError
 from .images import ImageSource, mask_outline, read_mask
 from .speedplus import SampleRecord, SpeedPlusRoot, canonical_split
 
@@ -161,21 +162,36 @@ def index_folder_in_cache(root: SpeedPlusRoot, split: str) -> Path:
     return base / "paidvit" / "mask-index" / key / name
 
 
-def _encode_one(record: SampleRecord) -> tuple[str, tuple[int, int], tuple]:
-    stamp = _stamp(record.mask_path)
-    return record.mask_path.name, stamp, encode_mask(read_mask(record.mask_path))
+def _encode_one(record: SampleRecord) -> tuple[str, tuple[int, int], tuple] | str:
+    """The index entry of a record's mask, or the one-line error of a damaged mask."""
+    try:
+        stamp = _stamp(record.mask_path)
+        return record.mask_path.name, stamp, encode_mask(read_mask(record.mask_path))
+    except (UserError, OSError) as exc:
+        return str(exc)
 
 
 def write_mask_index(
-    records: list[SampleRecord], folder: Path, workers: int = 4, progress: bool = True
+    records: list[SampleRecord], folder: Path, workers: int = 4, progress: bool | None = None
 ) -> Path:
     """Decode the masks of ``records`` once and write their index to ``folder`` (replaced
-    as a whole: written beside it, then renamed). Returns ``folder``."""
+    as a whole: written beside it, then renamed). Returns ``folder``.
+
+    A mask that cannot be decoded is left out with a warning: the dataset decodes it again
+    when it loads the sample, and refuses it there as without an index. ``progress``: a
+    progress bar (None: on a terminal only).
+    """
     with_masks = [r for r in records if r.mask_path is not None]
+    bar = {"desc": f"mask index {folder.name}", "unit": "mask", "leave": False,
+           "disable": None if progress is None else not progress}  # fmt: skip
     with ThreadPoolExecutor(max(1, workers)) as pool:  # OpenCV decodes without the GIL
-        encoded = list(tqdm(pool.map(_encode_one, with_masks), total=len(with_masks),
-                            desc=f"mask index {folder.name}", unit="mask",
-                            disable=not progress, leave=False))  # fmt: skip
+        results = list(tqdm(pool.map(_encode_one, with_masks), total=len(with_masks), **bar))
+    failed = [r for r in results if isinstance(r, str)]
+    if failed:
+        logger.warning(
+            "mask index %s: %d mask(s) left out, e.g. %s", folder, len(failed), failed[0]
+        )
+    encoded = [r for r in results if not isinstance(r, str)]
     hulls = [e[2][1] for e in encoded]
     runs = [e[2][2] for e in encoded]
     arrays = {
