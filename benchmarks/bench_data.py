@@ -43,10 +43,9 @@ import common  # noqa: F401  (first: OMP_WAIT_POLICY=PASSIVE before torch loads)
 # isort: split
 
 import argparse
-import cProfile
+import importlib
 import itertools
 import json
-import pstats
 import statistics
 import subprocess
 import sys
@@ -222,34 +221,66 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
-PROFILED = {
-    "decode the JPEG": "images.py:read_gray", "FPM partner (decode at 1/8)": "dataset.py:get",
-    "pose and keypoint targets, mask targets": "dataset.py:_targets",
-    "crop geometry of the views": "views.py:view_geometry", "warps": "images.py:warp",
-    "draw the augmentation": "photometric.py:draw_view_augment",
-    "mask from the index": "sources.py:_mask", "collate": "loader.py:collate_pose_batch",
+PARTS: dict[str, tuple[str, str]] = {
+    "decode the sample's JPEG": ("paidvit.data.sources:RawSource", "decode"),
+    "decode the FPM partner (1/8)": ("paidvit.data.sources:RawSource", "partner"),
+    "mask outline and pixels (index or PNG)": ("paidvit.data.sources:RawSource", "_mask"),
+    "open the cached region and mask": ("paidvit.data.cache:CacheSource", "open"),
+    "cache coverage of the views": ("paidvit.data.cache", "_covered"),
+    "crop geometry of the views": ("paidvit.data.dataset", "view_geometry"),
+    "warps": ("paidvit.data.dataset", "warp"),
+    "pose, keypoint and mask targets": ("paidvit.data.dataset:PoseDataset", "_targets"),
+    "draw the augmentation": ("paidvit.data.dataset", "draw_view_augment"),
+    "collate": ("paidvit.data.loader", "_stack_views"),
 }  # fmt: skip
-"""Where the time of a sample goes: label → ``file:function`` (cumulative, overlapping:
-the partner's decode is also counted under "decode the JPEG")."""
+"""Where a sample's time goes: label → (module[:class], function), timed by a wrapper
+that reads the process CPU clock around each call (about a microsecond per call)."""
 
 
-def profile(args: argparse.Namespace, stage: str, source: str) -> None:
-    """Process-CPU cProfile of the "after" pipeline of ``stage`` over two epochs: the
-    cumulative ms per sample of :data:`PROFILED` (profiling adds its own overhead to the
-    many small calls, so the parts sum to more than the unprofiled time)."""
+def _owner(path: str):
+    module, _, cls = path.partition(":")
+    owner = importlib.import_module(module)
+    return getattr(owner, cls) if cls else owner
+
+
+def profile(args: argparse.Namespace, stage: str, source: str, rounds: int = 5) -> None:
+    """CPU ms per sample of each of :data:`PARTS` in the "after" pipeline of ``stage``:
+    the fastest of ``rounds`` epochs for each part and for the whole (load on shared cores
+    only ever adds time), and the rest ("other": seeds, sample assembly, packing)."""
     cache = args.data.parent / f"{args.data.name}-cache" if source == "cache" else None
     runner = EpochRunner(dataset(args.data, stage, cache, True), args.batch)
     runner()
-    prof = cProfile.Profile(time.process_time)
-    prof.runcall(lambda: (runner(), runner()))
-    stats = pstats.Stats(prof).stats  # (file, line, name) → (cc, nc, tt, ct, callers)
-    total = sum(v[2] for v in stats.values())
-    print(f"--- {stage.upper()} {source}, after: {1e3 * total / (2 * args.n):.2f} CPU ms "
-          "per sample under cProfile ---")  # fmt: skip
-    for label, where in PROFILED.items():
-        file, name = where.split(":")
-        ct = sum(v[3] for k, v in stats.items() if k[0].endswith(file) and k[2] == name)
-        print(f"{label:45s} {1e3 * ct / (2 * args.n):6.2f} ms  {100 * ct / total:5.1f} %")
+    owners = {label: (_owner(path), name) for label, (path, name) in PARTS.items()}
+    saved = {label: getattr(owner, name) for label, (owner, name) in owners.items()}
+    spent = dict.fromkeys(PARTS, 0.0)
+    best = dict.fromkeys(PARTS, float("inf"))
+
+    def timed(label: str, fn):
+        def wrapper(*a, **kw):
+            start = time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[label] += time.process_time() - start
+
+        return wrapper
+
+    for label, (owner, name) in owners.items():
+        setattr(owner, name, timed(label, saved[label]))
+    try:
+        for _ in range(rounds):
+            spent.update(dict.fromkeys(PARTS, 0.0))
+            runner()
+            best = {k: min(best[k], spent[k]) for k in PARTS}
+    finally:
+        for label, (owner, name) in owners.items():
+            setattr(owner, name, saved[label])
+    total = min(runner.cpu_s[-rounds:])
+    print(f"--- {stage.upper()} {source}, after: {1e3 * total / args.n:.2f} CPU ms per sample "
+          f"(fastest of {rounds} epochs) ---")  # fmt: skip
+    for label, seconds in [*best.items(), ("other", max(total - sum(best.values()), 0.0))]:
+        if seconds > 0:
+            print(f"{label:42s} {1e3 * seconds / args.n:6.2f} ms  {100 * seconds / total:5.1f} %")
 
 
 def main() -> None:

@@ -17,8 +17,8 @@ from torch import Tensor
 
 @dataclass
 class PendingAugment:
-    """A batch of views' photometric augmentation, drawn by the workers, still to apply on
-    the training device (:mod:`paidvit.data.gpu_augment`).
+    """A batch of views' photometric augmentation, drawn by the workers, and their pose
+    targets, still to compute on the training device (:mod:`paidvit.data.gpu_augment`).
 
     Attributes:
         params: ``(B, P)`` float64 packed draws (``gpu_augment.SLOTS``); stays on the host,
@@ -27,17 +27,24 @@ class PendingAugment:
         motion_kernel: ``(B, k, k)`` float32 motion-blur kernels (zeros where it does not fire).
         partner: ``(B, H, W)`` uint8 FPM partner images at the crop size, or None when the
             dataset cannot draw FPM.
+        pose: ``(B, 15)`` float64 ``crop (3), R_cam_obj (9), t_cam_obj (3)`` from which the
+            device computes ``U``, ``r6d`` and ``keypoints`` (NaN until then), or None.
     """
 
     params: Tensor
     noise_seeds: Tensor
     motion_kernel: Tensor
     partner: Tensor | None = None
+    pose: Tensor | None = None
 
     def _map(self, fn: Callable[[Tensor], Tensor]) -> PendingAugment:
         """``fn`` on the tensors the device needs (``params`` and ``noise_seeds`` stay)."""
-        partner = None if self.partner is None else fn(self.partner)
-        return replace(self, motion_kernel=fn(self.motion_kernel), partner=partner)
+
+        def m(x):
+            return None if x is None else fn(x)
+
+        return replace(self, motion_kernel=fn(self.motion_kernel), partner=m(self.partner),
+                       pose=m(self.pose))  # fmt: skip
 
 
 @dataclass

@@ -28,8 +28,10 @@ added by ``data.paired_views`` as the L_ppc teacher, carries the mild
 With ``augment_on_device`` the training views are not augmented here: ``image`` is the
 warped crop ``(1, S, S)`` uint8 and the view also carries its drawn augmentation
 (``params``, ``noise_seeds``, ``motion_kernel`` and, when FPM can fire, ``partner``, see
-:func:`~paidvit.data.gpu_augment.pack_view_augment`); ``illum`` already holds the targets.
-:meth:`PoseDataset.device_augment` applies it to a batch on the training device.
+:func:`~paidvit.data.gpu_augment.pack_view_augment`) and ``pose (15,)`` float64, the crop
+and label pose from which the device computes ``U``, ``r6d`` and ``keypoints`` (NaN until
+then); ``illum`` already holds the targets. :meth:`PoseDataset.device_augment` completes a
+batch on the training device.
 
 Randomness of sample ``i`` in epoch ``e`` comes only from ``(seed, e, i)``, so a sample
 is the same whatever the number of workers or processes, and a resumed run sees the
@@ -45,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import Tensor
 from torch.utils.data import Dataset
 
 from ..config import AugmentConfig, DataConfig
@@ -63,7 +66,7 @@ from .photometric import (
 )
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
-from .views import ViewGeometry, draw_jitter, keypoints_in_inputs, view_geometry
+from .views import KEYPOINTS_M, ViewGeometry, draw_jitter, points_in_input, view_geometry
 
 logger = logging.getLogger(__name__)
 
@@ -230,16 +233,34 @@ class PoseDataset(Dataset):
 
         return get
 
+    def pose_targets(self, crop: Tensor, R_cam_obj: Tensor, t_cam_obj: Tensor) -> dict[str, Tensor]:
+        """``U (V, 3)``, ``r6d (V, 6)`` and ``keypoints (V, 11, 2)`` float32 of V views'
+        ``crop (V, 3)`` and label poses, float64 (on any device)."""
+        V, device = crop.shape[0], crop.device
+        K = self.camera.K.to(device).expand(V, 3, 3)
+        dist = self.camera.dist.to(device).expand(V, 5)
+        U, r6d = encode_pose(R_cam_obj, t_cam_obj, K, dist, crop, self.depth_ref_m,
+                             self.rotation_target)  # fmt: skip
+        keypoints = points_in_input(KEYPOINTS_M.to(device), R_cam_obj, t_cam_obj, K, dist, crop,
+                                    self.img_size)  # (V, 11, 2)  # fmt: skip
+        return {"U": U.float(), "r6d": r6d.float(), "keypoints": keypoints.float()}
+
     def _targets(self, geoms: list[ViewGeometry], mask) -> list[View]:
-        """Label, target and mask tensors of each view (float32)."""
+        """Label, target and mask tensors of each view (float32); on the device path the
+        pose targets are NaN and ``pose`` holds what the device computes them from."""
         R = torch.stack([g.R_cam_obj for g in geoms])
         t = torch.stack([g.t_cam_obj for g in geoms])
         crop = torch.stack([g.crop for g in geoms])
-        K, dist = self.camera.K.expand(len(geoms), 3, 3), self.camera.dist.expand(len(geoms), 5)
-        U, r6d = encode_pose(R, t, K, dist, crop, self.depth_ref_m, self.rotation_target)
-        keypoints = keypoints_in_inputs(R, t, crop, self.camera, self.img_size)  # (V, 11, 2)
-        fields = [x.to(torch.float32) for x in (crop, K, dist, R, t, U, r6d, keypoints)]
-        names = ("crop", "K", "dist", "R_cam_obj", "t_cam_obj", "U", "r6d", "keypoints")
+        V = len(geoms)
+        if self.on_device:
+            pose = torch.cat((crop, R.reshape(V, 9), t), dim=-1)  # (V, 15) float64
+            shapes = {"U": (V, 3), "r6d": (V, 6), "keypoints": (V, 11, 2)}
+            targets = {k: torch.full(shape, math.nan) for k, shape in shapes.items()}
+        else:
+            targets = self.pose_targets(crop, R, t)
+        K, dist = self.camera.K.expand(V, 3, 3), self.camera.dist.expand(V, 5)
+        geometry = {"crop": crop, "K": K, "dist": dist, "R_cam_obj": R, "t_cam_obj": t}
+        fields = {**{k: v.to(torch.float32) for k, v in geometry.items()}, **targets}
         out = []
         for i, g in enumerate(geoms):
             m = self.mask_size
@@ -248,9 +269,11 @@ class PoseDataset(Dataset):
             else:
                 A = g.image_to_input(self.img_size)
                 mask_t = torch.from_numpy(mask_target(mask, A, self.img_size, m))[None]
-            view = {name: f[i] for name, f in zip(names, fields, strict=True)}
+            view = {name: f[i] for name, f in fields.items()}
             view["mask"] = mask_t
             view["has_mask"] = torch.tensor(mask is not None)
+            if self.on_device:
+                view["pose"] = pose[i]
             out.append(view)
         return out
 
@@ -260,7 +283,8 @@ class PoseDataset(Dataset):
         if not self.on_device:
             return None
         mean, std = self._mean.ravel().tolist(), self._std.ravel().tolist()
-        return DeviceAugment(tuple(mean), tuple(std), self.augment_cfg.fpm.window)
+        return DeviceAugment(tuple(mean), tuple(std), self.augment_cfg.fpm.window,
+                             self.pose_targets)  # fmt: skip
 
     def _view(
         self,

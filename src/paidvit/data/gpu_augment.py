@@ -10,11 +10,11 @@ once, transform by transform on the views where it fires, in the numpy path's or
 FPM, brightness, contrast, gamma, flare, erase, blur, motion blur, Gaussian noise, ISO
 noise, JPEG.
 
-Same transforms and parameters as :mod:`paidvit.data.photometric`; the differences
-(tested, ``tests/data/test_gpu_augment.py``) are float rounding (≤ 1e-4), the noise
-fields — drawn by a torch generator seeded with the view's noise seed, so a view's
-pixels depend only on ``(seed, epoch, index)`` on a given device type, whatever the
-batch — and JPEG, simulated in float arithmetic (:mod:`paidvit.data.torch_jpeg`).
+Same transforms and parameters as :mod:`paidvit.data.photometric`, to 1e-5 in intensity
+(float rounding; tested, ``tests/data/test_gpu_augment.py``), JPEG bit-identical
+(:mod:`paidvit.data.torch_jpeg`). The one difference by design is the noise fields,
+drawn by a torch generator seeded with the view's noise seed, so that a view's pixels
+depend only on ``(seed, epoch, index)`` on a given device type, whatever the batch.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def torch_noise_field(seed: int, shape: tuple[int, int], device: torch.device) -
     return torch.randn(shape, generator=generator, device=device)
 
 
-# --- the transforms: (x (n, H, W) float32, strength (n,), params (n, P), extra) → x -----
+# --- the transforms: (x (n, H, W) float32, params (n, P), extra) → x (n, H, W) --------
 
 
 def _col(p: Tensor, name: str) -> Tensor:
@@ -240,27 +240,46 @@ def normalise(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
     return (x[:, None] - mean.view(1, 3, 1, 1)) / std.view(1, 3, 1, 1)
 
 
+PoseTargets = Callable[[Tensor, Tensor, Tensor], dict[str, Tensor]]
+"""``(crop (B, 3), R_cam_obj (B, 3, 3), t_cam_obj (B, 3))`` float64 → ``U``, ``r6d``,
+``keypoints`` float32 (:meth:`paidvit.data.PoseDataset.pose_targets`)."""
+
+
 class DeviceAugment:
-    """Applies the pending augmentation of every view of a batch already on the device.
+    """Completes the pending views of a batch already on the device: the augmentation and
+    normalisation of ``image``, and the pose targets.
 
     Args:
         mean, std: the backbone's normalisation (3 values each).
         fpm_window: ``augment.fpm.window``.
+        pose_targets: computes ``U``, ``r6d`` and ``keypoints`` from the views' ``pose``.
     """
 
-    def __init__(self, mean: tuple[float, ...], std: tuple[float, ...], fpm_window: float) -> None:
+    def __init__(
+        self,
+        mean: tuple[float, ...],
+        std: tuple[float, ...],
+        fpm_window: float,
+        pose_targets: PoseTargets | None = None,
+    ) -> None:
         self.mean = torch.tensor(mean, dtype=torch.float32)
         self.std = torch.tensor(std, dtype=torch.float32)
-        self.fpm_window = fpm_window
+        self.fpm_window, self.pose_targets = fpm_window, pose_targets
 
     def view(self, view: PoseView) -> PoseView:
-        """The view with ``image`` augmented and normalised ``(B, 3, H, W)``, nothing pending."""
-        if view.pending is None:
+        """The view with ``image`` augmented and normalised ``(B, 3, H, W)``, its pose
+        targets computed, nothing pending."""
+        pending = view.pending
+        if pending is None:
             return view
         device = view.image.device
-        x = augment_images(view.image[:, 0], view.pending, self.fpm_window)
-        image = normalise(x, self.mean.to(device), self.std.to(device))
-        return replace(view, image=image, pending=None)
+        x = augment_images(view.image[:, 0], pending, self.fpm_window)
+        done = {"image": normalise(x, self.mean.to(device), self.std.to(device))}
+        if pending.pose is not None and self.pose_targets is not None:
+            B = pending.pose.shape[0]
+            crop, R, t = pending.pose.split((3, 9, 3), dim=-1)
+            done.update(self.pose_targets(crop, R.reshape(B, 3, 3), t))
+        return replace(view, **done, pending=None)
 
     def __call__(self, batch: PoseBatch) -> PoseBatch:
         views = {f.name: getattr(batch, f.name) for f in fields(batch)}

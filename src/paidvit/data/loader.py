@@ -23,7 +23,7 @@ from torch.utils.data import DataLoader, DistributedSampler, Sampler, get_worker
 from .batch import PendingAugment, PoseBatch, PoseView
 from .dataset import PoseDataset, Sample, View
 
-_PENDING = ("params", "noise_seeds", "motion_kernel", "partner")
+_PENDING = ("params", "noise_seeds", "motion_kernel", "partner", "pose")
 """View keys of an augmentation drawn in the worker, applied on the device."""
 
 

@@ -46,6 +46,8 @@ from ..geometry import (
 from .speedplus import Camera
 
 _KEYPOINTS_AND_ORIGIN = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
+KEYPOINTS_M = _KEYPOINTS_AND_ORIGIN[:-1]
+"""``(11, 3)`` float64 the Tango keypoints (body frame, metres)."""
 _IDENTITY = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=torch.float64)
 
 
@@ -194,21 +196,3 @@ def view_geometry(
     box = outline_box(outline, A, jitter.theta_rad)
     crop = _crop(box, jitter, apply_affine(A, centre), float(max(w, h)))
     return ViewGeometry(crop, A, R, t, box, jitter.theta_rad)
-
-
-def keypoints_in_input(geom: ViewGeometry, camera: Camera, out_size: int) -> Tensor:
-    """The Tango keypoints ``(11, 2)`` projected with the view's label pose, input pixels."""
-    return points_in_input(_KEYPOINTS_AND_ORIGIN[:-1], geom.R_cam_obj, geom.t_cam_obj, camera.K,
-                           camera.dist, geom.crop, out_size)  # fmt: skip
-
-
-def keypoints_in_inputs(
-    R_cam_obj: Tensor, t_cam_obj: Tensor, crop: Tensor, camera: Camera, out_size: int
-) -> Tensor:
-    """:func:`keypoints_in_input` of V views at once: poses ``(V, 3, 3)``, ``(V, 3)`` and
-    crops ``(V, 3)`` → ``(V, 11, 2)``."""
-    V = crop.shape[0]
-    K, dist = camera.K.expand(V, 3, 3), camera.dist.expand(V, 5)
-    return points_in_input(
-        _KEYPOINTS_AND_ORIGIN[:-1], R_cam_obj, t_cam_obj, K, dist, crop, out_size
-    )
