@@ -73,12 +73,12 @@ IMG, PATCH = 224, 16
 IMAGENET = ((0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
 GOALS = {("g3", "raw"): 250.0, ("g3", "cache"): 600.0}
 """CPU side of one worker after the change, G3 samples per CPU-second (issue 16)."""
-H100_ESTIMATE = {"g0": 2500.0, "g3": 1200.0}
+H100_ESTIMATE = {"g0": 2500.0, "g3": 1450.0}
 """Training samples/s of ViT-B/16 at 224 in bf16 on one H100 SXM — an ESTIMATE until
 ``gpu_check`` has run: 989 TFLOP/s dense bf16 at ≈ 35 % MFU over 105 GFLOP per G0
 training image (``torch.utils.flop_counter``, forward + backward) ≈ 3 300/s, rounded
 down to 2 500 (timm's published A100 ViT-B/16 training rates ≈ 1 100/s, × 2.3 for an
-H100); a G3 sample costs 2.06× a G0 sample's FLOPs (docs/benchmarks.md, Model) ≈ 1 200/s."""
+H100); a G3 sample costs 1.72× a G0 sample's FLOPs (docs/benchmarks.md, Model) ≈ 1 450/s."""
 VARIANTS = {"raw, before": (False, False), "raw, after": (False, True),
             "cache, before": (True, False), "cache, after": (True, True)}  # fmt: skip
 """Row name → (crop cache, after the change)."""

@@ -77,9 +77,11 @@ def _in_child(ctx: Context, section: Section, limit_s: float, record: dict[str, 
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s, check=False)
     except subprocess.TimeoutExpired:
-        raise SectionTimeout(f"child process ran past {limit_s:.0f} s") from None
-    if out.is_file():
+        proc = None
+    if out.is_file():  # what the child saved, also when it was stopped
         record.update(json.loads(out.read_text()))
+    if proc is None:
+        raise SectionTimeout(f"child process ran past {limit_s:.0f} s")
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
         raise RuntimeError(f"child process exited with {proc.returncode}: {tail[0]}")
@@ -144,11 +146,13 @@ def run_check(
 def _child_main(name: str, state_path: Path) -> int:
     """``--child NAME``: run one section in this process, its record beside the state."""
     ctx = Context.from_dict(json.loads(state_path.read_text()))
+    out = ctx.work / f"{name}-result.json"
+    ctx.flush = lambda record: out.write_text(json.dumps(record, default=str))
     record: dict[str, Any] = {}
     try:
         SECTIONS[name].fn(ctx, record)
     finally:
-        (ctx.work / f"{name}-result.json").write_text(json.dumps(record, default=str))
+        ctx.save(record)
     return 0
 
 

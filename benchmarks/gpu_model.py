@@ -229,6 +229,7 @@ def compiled_steps(ctx: Context, record: dict[str, Any]) -> None:
         except Exception as exc:  # a compiler error in one stage must not hide the other
             rows.append({"stage": stage, "batch": batch, "precision": "bf16", "compile": backend,
                          "error": f"{type(exc).__name__}: {exc}".splitlines()[0]})  # fmt: skip
+        ctx.save(record)  # kept if the next stage's compilation runs past the limit
     failed = [r["stage"] for r in rows if "error" in r]
     if failed:
         raise RuntimeError(f"torch.compile failed for {', '.join(failed)} (see the rows)")

@@ -54,7 +54,10 @@ def _paidvit(args: list[str], timeout: float) -> subprocess.CompletedProcess:
 
 def drawn_dataset(root: Path, size: tuple[int, int], n_train: int, n_val: int) -> None:
     """A SPEED+-layout set drawn with OpenCV: uniform poses, the projected Tango wireframe on
-    a dark, noisy background, masks = the filled convex hull of the projected keypoints."""
+    a dark, noisy background, masks = the filled convex hull of the projected keypoints
+    (written by threads: OpenCV encodes without the GIL)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     import cv2
     import numpy as np
     import torch
@@ -70,13 +73,13 @@ def drawn_dataset(root: Path, size: tuple[int, int], n_train: int, n_val: int) -
     (root / "camera.json").write_text(json.dumps(camera.to_json()))
     K, dist = torch.from_numpy(camera.K), torch.from_numpy(camera.dist)
     points = torch.tensor(TANGO_KEYPOINTS_M, dtype=torch.float64)
-    labels: list[dict[str, Any]] = []
-    for i in range(n_train + n_val):
-        R, t = UniformPoseSampler().sample(rng, camera)
-        R, t = torch.from_numpy(R), torch.from_numpy(t)
+    background = rng.normal(20, 6, (size[1], size[0])).clip(0, 255).astype(np.uint8)
+    poses = [UniformPoseSampler().sample(rng, camera) for _ in range(n_train + n_val)]
+
+    def draw(i: int) -> dict[str, Any]:
+        R, t = (torch.from_numpy(x) for x in poses[i])
         uv = geometry.project_points(points @ R.T + t, K, dist).numpy()
-        image = rng.normal(20, 6, (size[1], size[0])).clip(0, 255).astype(np.uint8)
-        mask = np.zeros_like(image)
+        image, mask = background.copy(), np.zeros_like(background)
         cv2.fillConvexPoly(mask, cv2.convexHull(uv.astype(np.int32)), 255)
         image[mask > 0] = 90
         for a, b in TANGO_WIREFRAME_EDGES:
@@ -85,9 +88,10 @@ def drawn_dataset(root: Path, size: tuple[int, int], n_train: int, n_val: int) -
         cv2.imwrite(str(root / "synthetic" / "images" / name), image)
         cv2.imwrite(str(root / "synthetic" / "masks" / f"img{i:06d}.png"), mask)
         q, r = geometry.pose_to_speedplus_label(R, t)
-        labels.append(
-            {"filename": name, "q_vbs2tango_true": q.tolist(), "r_Vo2To_vbs_true": r.tolist()}
-        )
+        return {"filename": name, "q_vbs2tango_true": q.tolist(), "r_Vo2To_vbs_true": r.tolist()}
+
+    with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
+        labels = list(pool.map(draw, range(n_train + n_val)))
     for split, part in (("train", labels[:n_train]), ("validation", labels[n_train:])):
         (root / "synthetic" / f"{split}.json").write_text(json.dumps(part))
 

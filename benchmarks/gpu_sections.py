@@ -21,7 +21,8 @@ from typing import Any
 
 from common import available_cores
 
-FULL_MODEL = ("model.backbone.name=vit_base_patch16_224", "model.backbone.img_size=224")
+FULL_MODEL = ("model.backbone.img_size=224",)
+"""The configs' own backbone (ViT-B/16, configs/base.yaml) at 224 px."""
 SMOKE_MODEL = (
     "model.backbone.name=test_vit", "model.backbone.img_size=32",
     "model.backbone.drop_path_rate=0.0", "model.pose_head.hidden_dim=64",
@@ -121,6 +122,13 @@ class Context:
     state: dict[str, Any] = field(default_factory=dict)
     deadline: float = math.inf
     """``time.monotonic()`` at which the running section's time is up."""
+    flush: Callable[[dict[str, Any]], None] | None = field(default=None, compare=False)
+    """Where a section run in a child process saves its record as it goes (else None)."""
+
+    def save(self, record: dict[str, Any]) -> None:
+        """Keep what ``record`` holds so far (in a child process: on disk, for the parent)."""
+        if self.flush is not None:
+            self.flush(record)
 
     def remaining(self) -> float:
         """Seconds left to the running section (what its subprocesses may take)."""

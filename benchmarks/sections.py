@@ -166,10 +166,10 @@ def _loader_figures(ctx: Context, model_rate: float, timings: dict, cpu: dict, n
             rounds=round_ratios(cpu["before"][setting.warmup :], cpu["after"][setting.warmup :]),
         ),
         Figure(
-            label="(c) workers needed per GPU: GPU G3 samples/s ÷ loader samples/s per worker",
+            label="workers needed per GPU: GPU G3 samples/s ÷ loader samples/s per worker",
             ratio=gpu_rate / per_cpu_s["after"],
-            meaning=f"G3 at {gpu_rate:.0f} samples/s, {source}; CPU side after the change, per "
-            "CPU-second of one worker",
+            meaning=f"ViT-B/16 at 224, G3 at {gpu_rate:.0f} samples/s, {source}; the CPU side "
+            "of one worker after the change, per CPU-second, at this setting's input size",
             absolute=f"{gpu_rate:.0f} vs {per_cpu_s['after']:.1f} samples/s",
             rounds=[gpu_rate * s / n for s in cpu["after"][setting.warmup :]],
         ),

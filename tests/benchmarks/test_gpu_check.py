@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from paidvit.data import check_dataset
 from tests.benchmarks.conftest import BENCH_DIR
 
 OTHER = "## Model\n\n<!-- bench:model-tiny:start -->\nkept\n<!-- bench:model-tiny:end -->\n"
@@ -124,3 +125,19 @@ def test_full_run_without_cuda_is_refused_in_one_line(tmp_path: Path) -> None:
     proc = _run("--out", str(tmp_path), cwd=tmp_path)
     assert proc.returncode == 2 and "no CUDA device" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not list(tmp_path.glob("*.json"))
+
+
+def test_without_a_renderer_the_sections_after_synth_get_a_drawn_set(
+    monkeypatch, bench, tmp_path: Path
+) -> None:
+    pipeline, sections = bench("gpu_pipeline"), bench("gpu_sections")
+    failed = subprocess.CompletedProcess([], 1, "", "headless OpenGL is not available")
+    monkeypatch.setattr(pipeline, "_paidvit", lambda args, timeout: failed)
+    monkeypatch.setattr(pipeline, "_probe_egl", lambda timeout: [{"error": "no EGL device"}])
+    plan = sections.dataclasses.replace(sections.Plan.smoke_plan(), n_train=6, n_val=2)
+    ctx, record = sections.Context(plan, tmp_path), {}
+    with pytest.raises(RuntimeError, match="synth exited with 1: headless OpenGL"):
+        pipeline.synth(ctx, record)
+    assert record["renderer"] is None and record["fallback_data"]
+    report = check_dataset(ctx.state["data_root"])
+    assert report.ok and report.entries == {"synthetic/train": 6, "synthetic/validation": 2}
