@@ -64,9 +64,15 @@ from common import (
     time_interleaved,
     write_json,
 )
+from paidvit import files
 from paidvit.config import load_config
 from paidvit.data import PoseDataset, build_crop_cache, collate_pose_batch, open_speedplus
-from paidvit.data.mask_index import MaskIndex, index_folder_in_root, write_mask_index
+from paidvit.data.mask_index import (
+    MaskIndex,
+    index_folder_in_root,
+    open_mask_indexes,
+    write_mask_index,
+)
 
 IMAGE_SIZE = (1920, 1200)
 IMG, PATCH = 224, 16
@@ -114,8 +120,8 @@ def dataset(
     index = None
     if after and cache is None:  # the index beside the labels (`data check --write-index`)
         folder = index_folder_in_root(opened, "train")
-        index = MaskIndex(folder) if (folder / "index.json").is_file() else None
-        if index is None or index.stale(records):
+        index = next((i for i in open_mask_indexes(opened, "train") if i.folder == folder), None)
+        if index is None or index.stale(records):  # none, of an older version, or stale
             index = MaskIndex(write_mask_index(records, folder, progress=False))
     return PoseDataset(
         records, opened.camera, data_cfg=cfg.data, augment_cfg=cfg.augment, img_size=img,
@@ -310,7 +316,7 @@ def main() -> None:
     print(write_json(result, RESULTS_DIR, "data"))
     if args.write_docs:
         doc = REPO_ROOT / "docs" / "benchmarks.md"
-        doc.write_text(replace_section(doc.read_text(), "data", markdown(result)))
+        files.write_text(doc, replace_section(doc.read_text(), "data", markdown(result)))
 
 
 if __name__ == "__main__":

@@ -60,6 +60,7 @@ from typing import Any
 from common import REPO_ROOT, RESULTS_DIR, git_revision, load_average, replace_section
 from gpu_report import render_markdown
 from gpu_sections import SECTIONS, Context, Plan, Section, SectionTimeout, time_limit
+from paidvit.files import write_json, write_text
 
 logger = logging.getLogger("gpu_check")
 DOC_PATH = REPO_ROOT / "docs" / "benchmarks.md"
@@ -72,7 +73,7 @@ def _in_child(ctx: Context, section: Section, limit_s: float, record: dict[str, 
     """Run ``section`` in a child process (its own CUDA context and compiler state)."""
     state = ctx.work / f"{section.name}-state.json"
     out = ctx.work / f"{section.name}-result.json"
-    state.write_text(json.dumps(ctx.to_dict()))
+    write_json(state, ctx.to_dict(), indent=None)
     cmd = [sys.executable, __file__, "--child", section.name, "--state", str(state)]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s, check=False)
@@ -147,7 +148,7 @@ def _child_main(name: str, state_path: Path) -> int:
     """``--child NAME``: run one section in this process, its record beside the state."""
     ctx = Context.from_dict(json.loads(state_path.read_text()))
     out = ctx.work / f"{name}-result.json"
-    ctx.flush = lambda record: out.write_text(json.dumps(record, default=str))
+    ctx.flush = lambda record: write_json(out, record, indent=None, default=str)
     record: dict[str, Any] = {}
     try:
         SECTIONS[name].fn(ctx, record)
@@ -187,7 +188,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def _update_docs(result: dict[str, Any], doc: Path) -> None:
-    doc.write_text(replace_section(doc.read_text(), DOC_SECTION, render_markdown(result)))
+    write_text(doc, replace_section(doc.read_text(), DOC_SECTION, render_markdown(result)))
     print(f"updated: {doc}")
 
 
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     with Context.create(plan, args.work) as ctx:
 
         def save(result: dict[str, Any]) -> None:
-            path.write_text(json.dumps(result, indent=1, default=str) + "\n")
+            write_json(path, result, default=str)
 
         result = run_check(ctx, names, args.budget_s or plan.budget_s, save)
     print(render_markdown(result))

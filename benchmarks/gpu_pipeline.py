@@ -64,13 +64,14 @@ def drawn_dataset(root: Path, size: tuple[int, int], n_train: int, n_val: int) -
 
     from paidvit import geometry
     from paidvit.constants import TANGO_KEYPOINTS_M, TANGO_WIREFRAME_EDGES
+    from paidvit.files import write_image, write_json
     from paidvit.synth.camera import speedplus_camera
     from paidvit.synth.poses import UniformPoseSampler
 
     camera, rng = speedplus_camera(size), np.random.default_rng(0)
     (root / "synthetic" / "images").mkdir(parents=True, exist_ok=True)
     (root / "synthetic" / "masks").mkdir(exist_ok=True)
-    (root / "camera.json").write_text(json.dumps(camera.to_json()))
+    write_json(root / "camera.json", camera.to_json())
     K, dist = torch.from_numpy(camera.K), torch.from_numpy(camera.dist)
     points = torch.tensor(TANGO_KEYPOINTS_M, dtype=torch.float64)
     background = rng.normal(20, 6, (size[1], size[0])).clip(0, 255).astype(np.uint8)
@@ -85,15 +86,15 @@ def drawn_dataset(root: Path, size: tuple[int, int], n_train: int, n_val: int) -
         for a, b in TANGO_WIREFRAME_EDGES:
             cv2.line(image, tuple(map(int, uv[a])), tuple(map(int, uv[b])), 220, 2)
         name = f"img{i:06d}.jpg"
-        cv2.imwrite(str(root / "synthetic" / "images" / name), image)
-        cv2.imwrite(str(root / "synthetic" / "masks" / f"img{i:06d}.png"), mask)
+        write_image(root / "synthetic" / "images" / name, image)
+        write_image(root / "synthetic" / "masks" / f"img{i:06d}.png", mask)
         q, r = geometry.pose_to_speedplus_label(R, t)
         return {"filename": name, "q_vbs2tango_true": q.tolist(), "r_Vo2To_vbs_true": r.tolist()}
 
     with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
         labels = list(pool.map(draw, range(n_train + n_val)))
     for split, part in (("train", labels[:n_train]), ("validation", labels[n_train:])):
-        (root / "synthetic" / f"{split}.json").write_text(json.dumps(part))
+        write_json(root / "synthetic" / f"{split}.json", part)
 
 
 def _probe_egl(timeout: float) -> list[dict[str, str]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 from dataclasses import fields
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import pytest
 import torch
 
 from paidvit.cli import main
-from paidvit.data import PoseView, collate_pose_batch, open_speedplus
+from paidvit.data import PoseView, collate_pose_batch, mask_index, open_speedplus
 from paidvit.data.images import mask_outline, read_mask
 from paidvit.data.mask_index import (
     MaskEntry,
@@ -160,3 +161,35 @@ def test_a_damaged_mask_is_left_out_and_refused_when_its_sample_loads(
     ds = make_dataset(root, data=G3, img_size=64, mask_index=index)
     with pytest.raises(UserError, match=f"{damaged.name}.*train entry 5"):
         ds[5]
+
+
+def test_an_interrupted_rewrite_leaves_no_index_that_mixes_two_writes(
+    indexed: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog
+) -> None:
+    """A rewrite killed after replacing some arrays (before index.json): the old index.json
+    no longer matches them, so the index is refused (and rebuilt), never read mixed."""
+    root = open_speedplus(indexed)
+    records = root.split("train")
+    folder = write_mask_index(records, tmp_path / "index", progress=False)
+    saved = mask_index._save_array
+
+    def dies_after_bbox(path: Path, array: np.ndarray):
+        if path.name == "hull_start.npy":
+            raise KeyboardInterrupt  # the writer is stopped here
+        return saved(path, array[::-1].copy() if path.name == "bbox.npy" else array)
+
+    monkeypatch.setattr(mask_index, "_save_array", dies_after_bbox)
+    with pytest.raises(KeyboardInterrupt):
+        write_mask_index(records, folder, progress=False)
+    with pytest.raises(ValueError, match="bbox.npy is not the one index.json"):
+        MaskIndex(folder)
+    assert not [p for p in folder.iterdir() if ".tmp-" in p.name]
+
+
+def test_cli_check_an_unwritable_index_is_one_line(broken_copy: Path, capsys) -> None:
+    folder = index_folder_in_root(open_speedplus(broken_copy), "train")
+    shutil.rmtree(folder, ignore_errors=True)  # one a benchmark test left in the shared root
+    folder.write_text("")  # a file where the folder goes
+    assert main(["data", "check", str(broken_copy), "--write-index"]) == 2
+    err = capsys.readouterr().err
+    assert "train.mask-index" in err and len(err.strip().splitlines()) == 1

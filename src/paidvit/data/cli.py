@@ -24,7 +24,6 @@ def _check(args: argparse.Namespace) -> int:
 
 def _write_indexes(args: argparse.Namespace, report) -> None:
     """A mask index beside each checked split's label file (its good records only)."""
-    from ..errors import UserError
     from .checks import filter_records
     from .mask_index import index_folder_in_root, write_mask_index
     from .speedplus import open_speedplus
@@ -38,10 +37,7 @@ def _write_indexes(args: argparse.Namespace, report) -> None:
         if masks == 0:
             continue
         folder = index_folder_in_root(root, split)
-        try:
-            write_mask_index(records, folder, args.workers)
-        except OSError as exc:
-            raise UserError(f"{folder}: cannot write the mask index ({exc})") from None
+        write_mask_index(records, folder, args.workers)  # OutputError: one line naming the file
         print(f"mask index: {folder} ({masks} masks)")
 
 

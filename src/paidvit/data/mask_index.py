@@ -13,7 +13,8 @@ stores, per mask (binarised at :data:`~paidvit.data.images.MASK_THRESHOLD`):
 
 Layout: a folder ``<split>.mask-index`` (``synthetic/train.mask-index``,
 ``lightbox/test.mask-index``, …) holding ``index.json`` (version, per mask its file
-name, size and modification time) and the arrays ``bbox.npy``, ``hull_start.npy``,
+name, size and modification time; each array's size, modification time and inode as
+written) and the arrays ``bbox.npy``, ``hull_start.npy``,
 ``hull.npy``, ``runs_start.npy``, ``runs.npy`` (read as memory maps). It lives beside the
 label file when written by ``paidvit data check ROOT --write-index``; training builds
 it when missing or stale into the user cache (``$XDG_CACHE_HOME/paidvit/mask-index``,
@@ -27,7 +28,6 @@ import hashlib
 import json
 import logging
 import os
-import shutil
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,12 +37,13 @@ import torch
 from tqdm.auto import tqdm
 
 from ..errors import UserError
+from ..files import OutputError, atomic_output, ensure_dir, remove_temp_files, write_json
 from .images import ImageSource, mask_outline, read_mask
 from .speedplus import SampleRecord, SpeedPlusRoot, canonical_split
 
 logger = logging.getLogger(__name__)
 
-INDEX_VERSION = 1
+INDEX_VERSION = 2
 INDEX_SUFFIX = ".mask-index"
 _ARRAYS = ("bbox", "hull_start", "hull", "runs_start", "runs")
 _FULL = torch.eye(2, 3, dtype=torch.float64)
@@ -113,6 +114,9 @@ class MaskIndex:
         meta = json.loads((self.folder / "index.json").read_text())
         if meta.get("version") != INDEX_VERSION:
             raise ValueError(f"{self.folder}: mask index version {meta.get('version')}")
+        for name in _ARRAYS:
+            if _file_id(self.folder / f"{name}.npy") != tuple(meta["arrays"][name]):
+                raise ValueError(f"{name}.npy is not the one index.json was written with")
         self.files: list[str] = meta["files"]
         self.stamps = list(zip(meta["size"], meta["mtime_ns"], strict=True))
         self._row = {name: i for i, name in enumerate(self.files)}
@@ -174,8 +178,10 @@ def _encode_one(record: SampleRecord) -> tuple[str, tuple[int, int], tuple] | st
 def write_mask_index(
     records: list[SampleRecord], folder: Path, workers: int = 4, progress: bool | None = None
 ) -> Path:
-    """Decode the masks of ``records`` once and write their index to ``folder`` (replaced
-    as a whole: written beside it, then renamed). Returns ``folder``.
+    """Decode the masks of ``records`` once and write their index to ``folder``: every file
+    atomically, ``index.json`` last with each array's size, modification time and inode (an
+    index whose arrays a later, interrupted write replaced is refused when opened and
+    rebuilt). Returns ``folder``.
 
     A mask that cannot be decoded is left out with a warning: the dataset decodes it again
     when it loads the sample, and refuses it there as without an index. ``progress``: a
@@ -203,17 +209,24 @@ def write_mask_index(
     }
     meta = {"version": INDEX_VERSION, "files": [e[0] for e in encoded],
             "size": [e[1][0] for e in encoded], "mtime_ns": [e[1][1] for e in encoded]}  # fmt: skip
-    tmp = folder.with_name(f".{folder.name}.{os.getpid()}.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    for name in _ARRAYS:
-        np.save(tmp / f"{name}.npy", arrays[name])
-    (tmp / "index.json").write_text(json.dumps(meta))
-    if folder.exists():
-        shutil.rmtree(folder)
-    tmp.rename(folder)
+    remove_temp_files(ensure_dir(folder))  # left by a writer that was killed
+    meta["arrays"] = {name: _save_array(folder / f"{name}.npy", arrays[name]) for name in _ARRAYS}
+    write_json(folder / "index.json", meta, indent=None)
     return folder
+
+
+def _file_id(path: Path) -> tuple[int, int, int]:
+    """``(size, mtime_ns, inode)``: every atomic rewrite is a new inode, even within one
+    tick of the file system's clock (same size and modification time)."""
+    st = path.stat()
+    return st.st_size, st.st_mtime_ns, st.st_ino
+
+
+def _save_array(path: Path, array: np.ndarray) -> tuple[int, int, int]:
+    """Write one ``.npy`` atomically; its :func:`_file_id` as written."""
+    with atomic_output(path) as f:
+        np.lib.format.write_array(f, array)
+    return _file_id(path)
 
 
 def open_mask_indexes(root: SpeedPlusRoot, split: str) -> list[MaskIndex]:
@@ -246,6 +259,6 @@ def ensure_mask_index(
     logger.info("mask index of %s: indexing %d masks into %s", split, len(records), folder)
     try:
         return MaskIndex(write_mask_index(records, folder, workers))
-    except OSError as exc:
+    except (OSError, OutputError) as exc:
         logger.warning("mask index of %s not written (%s): masks are decoded from PNG", split, exc)
         return None
