@@ -31,12 +31,15 @@ On one GPU, within ``--budget-s`` seconds (default 470: the whole command stays 
 
 Every section has a time limit (in-process sections by ``SIGALRM``, the others by their
 subprocess timeouts) and the whole run a budget; a section that fails, times out or finds
-no time left is recorded as such and the next one runs. The JSON result
-(``<out>/gpu-check-<UTC time>.json``, default ``benchmarks/results/``) is rewritten after
-every section, so an interrupted run keeps what it measured; ``--update-docs`` writes
-the ``bench:gpu-check`` section of ``docs/benchmarks.md``. Pretrained weights are never
-downloaded (random init). ``--smoke``: ViT-Ti at 32 px, tiny batches and sets, a few
-steps, ``torch.compile(backend="eager")``, on the CPU — a minute; the test suite runs it.
+no time left is recorded as such and the next one runs (a ``--budget-s`` above the
+plan's stretches every section's limit by the same factor: a slow or loaded machine).
+The JSON result (``<out>/gpu-check-<UTC time>.json``, default ``benchmarks/results/``)
+is rewritten after every section, so an interrupted run keeps what it measured;
+``--update-docs`` writes the ``bench:gpu-check`` section of ``docs/benchmarks.md``.
+Pretrained weights are never downloaded (random init). ``--smoke``: ViT-Ti at 32 px,
+tiny batches and sets, a few steps, ``torch.compile(backend="eager")``, on the CPU — a
+minute; the test suite runs it with a 4× budget, so that a loaded machine does not make
+it time out.
 """
 
 from __future__ import annotations
@@ -122,8 +125,12 @@ def _skip_reason(ctx: Context, section: Section, remaining_s: float) -> str | No
 def run_check(
     ctx: Context, names: list[str], budget_s: float, save: Callable[[dict], None]
 ) -> dict[str, Any]:
-    """Every named section in order within ``budget_s``; ``save`` gets the result after each."""
+    """Every named section in order within ``budget_s``; ``save`` gets the result after each.
+
+    A budget above the plan's stretches every section's limit by the same factor.
+    """
     deadline = time.monotonic() + budget_s
+    stretch = max(1.0, budget_s / ctx.plan.budget_s)
     result: dict[str, Any] = {"smoke": ctx.plan.smoke, "plan": dataclasses.asdict(ctx.plan),
                               "budget_s": budget_s, "git": git_revision(),
                               "load_average_start": load_average(), "sections": {}}  # fmt: skip
@@ -135,7 +142,7 @@ def run_check(
             logger.warning("%s: skipped (%s)", name, reason)
             result["sections"][name] = {"status": "skipped", "error": reason}
         else:
-            limit = min(ctx.plan.limit(name), remaining)
+            limit = min(ctx.plan.limit(name) * stretch, remaining)
             logger.info("%s (limit %.0f s) ...", name, limit)
             result["sections"][name] = run_section(ctx, section, limit)
         result["elapsed_s"] = round(budget_s - (deadline - time.monotonic()), 1)

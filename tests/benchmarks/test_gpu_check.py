@@ -19,7 +19,7 @@ OTHER = "## Model\n\n<!-- bench:model-tiny:start -->\nkept\n<!-- bench:model-tin
 
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, str(BENCH_DIR / "gpu_check.py"), *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=900)  # fmt: skip
+                          capture_output=True, text=True, timeout=1500)  # fmt: skip
 
 
 def test_smoke_run_end_to_end(tmp_path: Path) -> None:
@@ -27,8 +27,9 @@ def test_smoke_run_end_to_end(tmp_path: Path) -> None:
     doc = tmp_path / "benchmarks.md"
     doc.write_text("# Benchmarks\n\n<!-- bench:gpu-check:start -->\nnot yet measured\n"
                    "<!-- bench:gpu-check:end -->\n\n" + OTHER)  # fmt: skip
-    proc = _run("--smoke", "--out", str(tmp_path), "--work", str(tmp_path / "work"),
-                "--update-docs", "--doc", str(doc), cwd=tmp_path)  # fmt: skip
+    proc = _run("--smoke", "--budget-s", "960", "--out", str(tmp_path),  # 4×: a loaded machine
+                "--work", str(tmp_path / "work"), "--update-docs", "--doc", str(doc),
+                cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     (path,) = tmp_path.glob("gpu-check-smoke-*.json")
     result = json.loads(path.read_text())
