@@ -20,7 +20,7 @@ import torch
 from torch import Tensor
 
 from ..files import regular_file
-from ..geometry import compose_affine, invert_affine, resize_affine
+from ..geometry import compose_affine_np, invert_affine_np, resize_affine
 from .decoding import decode_gray, read_header
 
 REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
@@ -42,9 +42,9 @@ class ImageSource:
     from_image: Tensor
 
     @cached_property
-    def to_image(self) -> Tensor:
-        """``(2, 3)`` the inverse affine, ``pixels`` coordinates → full-image pixels."""
-        return invert_affine(self.from_image)
+    def to_image(self) -> np.ndarray:
+        """``(2, 3)`` float64 the inverse affine, ``pixels`` coordinates → full-image pixels."""
+        return invert_affine_np(self.from_image.numpy())
 
 
 def reduction_for(min_crop_side_px: float, out_size: int) -> int:
@@ -115,9 +115,9 @@ def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray
         image_to_out: ``(2, 3)`` float64 affine from full-image pixels to output pixels.
     Pixels outside the decoded array are 0. Bilinear interpolation.
     """
-    M = compose_affine(image_to_out, source.to_image)
+    M = compose_affine_np(image_to_out.numpy(), source.to_image)
     return cv2.warpAffine(
-        source.pixels, M.numpy(), (out_size, out_size), flags=cv2.INTER_LINEAR,
+        source.pixels, M, (out_size, out_size), flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0,
     )  # fmt: skip
 

@@ -3,7 +3,8 @@
 Conventions: docs/conventions.md §4.
 
 All geometry comes from :mod:`paidvit.geometry`; this module only decides the crops.
-Everything is float64 torch, for one sample.
+Everything is float64, for one sample: torch tensors in and out, the per-view affine
+arithmetic in numpy (the ``*_np`` twins of :mod:`paidvit.geometry.crops`).
 
 * The target **outline** is the convex hull of the mask's foreground pixel centres
   (``half_pixel = 0.5``: the box reaches the pixel edges), or else the 11 Tango
@@ -35,10 +36,9 @@ from ..config import DataConfig
 from ..constants import MAX_FIELD_TAN, TANGO_KEYPOINTS_M
 from ..geometry import (
     apply_affine,
-    box_from_points,
-    compose_affine,
-    crop_from_box,
+    compose_affine_np,
     crop_to_input_affine,
+    crop_to_input_affine_np,
     project_points,
     se2_image_affine,
     se2_rotate_pose,
@@ -49,6 +49,7 @@ _KEYPOINTS_AND_ORIGIN = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtyp
 KEYPOINTS_M = _KEYPOINTS_AND_ORIGIN[:-1]
 """``(11, 3)`` float64 the Tango keypoints (body frame, metres)."""
 _IDENTITY = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=torch.float64)
+_IDENTITY_NP = _IDENTITY.numpy()
 
 
 @dataclass(frozen=True)
@@ -95,17 +96,17 @@ class ViewGeometry:
         """``(2, 3)`` affine from full-image pixels to this view's input pixels."""
         key = ("image_to_input", out_size)
         if key not in self._memo:
-            A = crop_to_input_affine(self.crop, out_size)
-            self._memo[key] = compose_affine(A, self.image_to_view)
+            A = crop_to_input_affine_np(self.crop.numpy(), out_size)
+            self._memo[key] = torch.from_numpy(compose_affine_np(A, self.image_to_view.numpy()))
         return self._memo[key]
 
     def box_in_input(self, out_size: int) -> tuple[float, float, float, float]:
         """The target box ``(x1, y1, x2, y2)`` in this view's input pixels."""
         key = ("box_in_input", out_size)
         if key not in self._memo:
-            corners = self.box.view(2, 2)
-            A = crop_to_input_affine(self.crop, out_size)
-            self._memo[key] = tuple(apply_affine(A, corners).flatten().tolist())
+            A = crop_to_input_affine_np(self.crop.numpy(), out_size)  # a scale and a shift
+            corners = self.box.numpy().reshape(2, 2) * A[0, 0] + A[:, 2]
+            self._memo[key] = tuple(corners.ravel().tolist())
         return self._memo[key]
 
 
@@ -148,10 +149,11 @@ def mask_outline_points(hull: np.ndarray) -> Outline:
 def outline_box(outline: Outline, image_to_view: Tensor, theta_rad: float) -> Tensor:
     """Box ``(4,)`` of the outline in a view frame; a mask pixel's square turned by θ
     reaches ``½(|cos θ| + |sin θ|)`` beyond its centre."""
-    pts = apply_affine(image_to_view, outline.points)
+    A, pts = image_to_view.numpy(), outline.points.numpy()
+    if theta_rad != 0.0 or not np.array_equal(A, _IDENTITY_NP):
+        pts = pts @ A[:, :2].T + A[:, 2]
     margin = outline.half_pixel * (abs(math.cos(theta_rad)) + abs(math.sin(theta_rad)))
-    lo, hi = pts.amin(0) - margin, pts.amax(0) + margin
-    return torch.cat((lo, hi))
+    return torch.from_numpy(np.concatenate((pts.min(0) - margin, pts.max(0) + margin)))
 
 
 def draw_jitter(rng: np.random.Generator, cfg: DataConfig, train: bool) -> Jitter:
@@ -166,13 +168,16 @@ def draw_jitter(rng: np.random.Generator, cfg: DataConfig, train: bool) -> Jitte
     return Jitter(float(pad), (float(shift[0]), float(shift[1])), bool(wide), theta)
 
 
-def _crop(box: Tensor, jitter: Jitter, wide_centre: Tensor, wide_side: float) -> Tensor:
+def _crop(box: Tensor, jitter: Jitter, wide_centre: np.ndarray, wide_side: float) -> Tensor:
+    """:func:`~paidvit.geometry.crop_from_box` with the jitter's pad, moved by its shift
+    (numpy, one crop: the arithmetic of the torch function)."""
     if jitter.wide:
-        return torch.cat((wide_centre, torch.tensor([wide_side], dtype=torch.float64)))
-    side = torch.maximum(box[2] - box[0], box[3] - box[1])
-    crop = crop_from_box(box, jitter.pad)
-    shift = torch.tensor(jitter.shift, dtype=torch.float64) * side
-    return torch.cat((crop[:2] + shift, crop[2:]))
+        return torch.tensor((*wide_centre.tolist(), wide_side), dtype=torch.float64)
+    x1, y1, x2, y2 = box.tolist()
+    side = max(x2 - x1, y2 - y1)
+    cx = 0.5 * (x1 + x2) + jitter.shift[0] * side
+    cy = 0.5 * (y1 + y2) + jitter.shift[1] * side
+    return torch.tensor((cx, cy, side * jitter.pad), dtype=torch.float64)
 
 
 def view_geometry(
@@ -185,14 +190,17 @@ def view_geometry(
 ) -> ViewGeometry:
     """The plain view (``rotated=False``) or the SE(2) view (θ = ``jitter.theta_rad``)."""
     w, h = camera.image_size
-    centre = torch.tensor([(w - 1) / 2, (h - 1) / 2], dtype=torch.float64)
+    centre = np.array([(w - 1) / 2, (h - 1) / 2])
     if not rotated:
-        box = box_from_points(outline_box(outline, _IDENTITY, 0.0).view(2, 2), (w, h))
+        box = outline_box(outline, _IDENTITY, 0.0)
+        limits = np.array([w - 0.5, h - 0.5, w - 0.5, h - 0.5])
+        box = torch.from_numpy(np.clip(box.numpy(), -0.5, limits))  # box_from_points' clip
         crop = _crop(box, jitter, centre, float(max(w, h)))
         return ViewGeometry(crop, _IDENTITY, R_cam_obj, t_cam_obj, box, 0.0)
     theta = torch.tensor(jitter.theta_rad, dtype=torch.float64)
     A = se2_image_affine(camera.K, theta)
     R, t = se2_rotate_pose(R_cam_obj, t_cam_obj, theta)
     box = outline_box(outline, A, jitter.theta_rad)
-    crop = _crop(box, jitter, apply_affine(A, centre), float(max(w, h)))
+    A_np = A.numpy()
+    crop = _crop(box, jitter, A_np[:, :2] @ centre + A_np[:, 2], float(max(w, h)))
     return ViewGeometry(crop, A, R, t, box, jitter.theta_rad)

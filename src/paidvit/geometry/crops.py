@@ -4,10 +4,15 @@ A crop is ``(..., 3)`` = ``(crop_cx, crop_cy, s)`` in full-image pixels: a squar
 side ``s`` centred on ``(crop_cx, crop_cy)``. Its input image of ``out_size`` pixels
 maps the continuous crop square ``[c − s/2, c + s/2]`` onto ``[−0.5, out_size − 0.5]``
 (pixel-centre convention on both sides).
+
+The ``*_np`` twins do the same arithmetic on one crop or affine in numpy float64: the
+data workers compute a few per view, where a dozen tiny torch operations cost more
+than the rest of the affine work.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -96,3 +101,24 @@ def invert_affine(A: Tensor) -> Tensor:
     lin_inv = torch.linalg.inv(A[..., :2])
     off = -(lin_inv @ A[..., 2:]).squeeze(-1)
     return torch.cat((lin_inv, off.unsqueeze(-1)), dim=-1)
+
+
+def crop_to_input_affine_np(crop: np.ndarray, out_size: int) -> np.ndarray:
+    """:func:`crop_to_input_affine` of one crop ``(3,)``: ``(2, 3)`` float64 numpy."""
+    cx, cy, s = (float(v) for v in crop)
+    k = (1.0 / s) * out_size  # as torch computes ``out_size / s``: bit-identical
+    return np.array([[k, 0.0, (s / 2 - cx) * k - 0.5], [0.0, k, (s / 2 - cy) * k - 0.5]])
+
+
+def compose_affine_np(A_second: np.ndarray, A_first: np.ndarray) -> np.ndarray:
+    """:func:`compose_affine` of two ``(2, 3)`` numpy affines."""
+    lin = A_second[:, :2]
+    return np.concatenate(
+        (lin @ A_first[:, :2], (lin @ A_first[:, 2] + A_second[:, 2])[:, None]), 1
+    )
+
+
+def invert_affine_np(A: np.ndarray) -> np.ndarray:
+    """:func:`invert_affine` of one ``(2, 3)`` numpy affine."""
+    lin_inv = np.linalg.inv(A[:, :2])
+    return np.concatenate((lin_inv, -(lin_inv @ A[:, 2])[:, None]), 1)
