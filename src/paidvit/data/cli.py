@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..cli_args import MAX_SEED, MAX_WORKERS, int_in
+from ..cli_args import MAX_SEED, MAX_WORKERS, int_in, number_in
 from ..config_cli import add_set_argument
 
 MAX_SHOW_SAMPLES = 256
@@ -124,7 +124,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--size", type=int_in(16, 4096), default=512, help="stored region side in pixels"
     )
     cache.add_argument(
-        "--region", type=float, default=2.5, help="region side as a multiple of the target box side"
+        "--region",
+        type=number_in("paidvit.data.cache:REGION_RANGE"),
+        default=2.5,
+        help="region side as a multiple of the target box side, in [1, 20]",
     )
     cache.add_argument(
         "--workers", type=int_in(1, MAX_WORKERS), default=1, help="decoding processes"

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cli_args import number_in
+
 
 def _export(args: argparse.Namespace) -> int:
     from .. import __version__
@@ -66,9 +68,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--tolerance",
-        type=float,
+        type=number_in("paidvit.export.parity:TOLERANCE_RANGE"),
         default=None,
-        help="largest allowed |onnxruntime - PyTorch| (default 1e-4)",
+        help="largest allowed |onnxruntime - PyTorch|, > 0 (default 1e-4)",
     )
     parser.add_argument(
         "--raw-weights", action="store_true", help="use the raw weights instead of the EMA weights"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,9 +11,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..config_bounds import Interval
+from ..errors import UserError
 from .onnx_export import INPUT_NAMES, PoseGraph, example_inputs
 
 PARITY_TOLERANCE = 1e-4
+TOLERANCE_RANGE = Interval(0.0, math.inf, low_open=True)
+"""A parity tolerance: NaN compared as 'never exceeded' and passed every graph."""
 """Largest allowed absolute difference between onnxruntime and PyTorch outputs."""
 PARITY_BATCH_SIZES: tuple[int, ...] = (1, 4)
 """Batch sizes of the parity check: 1 and one > 1 (the batch dimension is dynamic)."""
@@ -79,6 +84,10 @@ def check_parity(
     random crops); every output is compared. Raises :class:`ParityError` when any
     difference exceeds ``tolerance`` (unless ``raise_on_failure`` is False).
     """
+    if not TOLERANCE_RANGE.contains(tolerance):
+        raise UserError(
+            f"parity tolerance must be {TOLERANCE_RANGE.describe(False)}, got {tolerance}"
+        )
     graph = PoseGraph(model).eval()
     session = ort_session(onnx_path)
     names = [o.name for o in session.get_outputs()]

@@ -11,6 +11,7 @@ import argparse
 import time
 from pathlib import Path
 
+from ..cli_args import number_in
 from ..config_cli import add_tta_argument
 from ..errors import UserError
 from ..files import check_output_dir, ensure_dir, write_image, write_json
@@ -120,9 +121,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--mask-threshold",
-        type=float,
+        type=number_in("paidvit.inference.localization:THRESHOLD_RANGE"),
         default=None,
-        help="mask probability threshold of the localisation pass (0.5)",
+        help="mask probability threshold of the localisation pass, in (0, 1) (0.5)",
     )
     parser.add_argument("--no-overlay", action="store_true", help="skip the overlay PNGs")
     add_tta_argument(parser)
