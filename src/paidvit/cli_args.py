@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 from collections.abc import Callable
 
 from .eval.csv_text import parse_number
@@ -21,16 +22,17 @@ from .eval.csv_text import parse_number
 MAX_WORKERS = 256
 """Processes or threads any command starts for one job."""
 MAX_SEED = 2**63 - 1
+INTEGER = re.compile(r"[+-]?[0-9]+")
+"""An integer as the command line means one: ASCII digits only."""
 
 
 def int_in(low: int, high: int) -> Callable[[str], int]:
     """An argparse ``type``: an integer in ``[low, high]``."""
 
     def parse(text: str) -> int:
-        try:
-            value = int(text.strip(), 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if INTEGER.fullmatch(text.strip()) is None:  # int() also takes 1_0 and ١٢
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}")
+        value = int(text.strip(), 10)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"must be in {low}..{high}, got {value}")
         return value

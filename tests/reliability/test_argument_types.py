@@ -74,6 +74,8 @@ def test_every_real_valued_option_names_an_interval_that_exists_and_is_documente
         ["export", "--checkpoint", "C", "--out", "m.onnx", "--tolerance", "nan"],
         ["export", "--checkpoint", "C", "--out", "m.onnx", "--tolerance", "0"],
         ["export", "--checkpoint", "C", "--out", "m.onnx", "--tolerance", "1_0"],
+        ["data", "check", "ROOT", "--workers", "1_0"],
+        ["data", "show", "ROOT", "--out", "s.png", "--n", "١٢"],
     ],
 )
 def test_an_out_of_range_number_is_one_argparse_line_before_anything_runs(argv, capsys, tmp_path,

@@ -1,0 +1,1 @@
+"""The adversarial sweep of every command (see ``benchmarks/reliability_sweep.py``)."""
