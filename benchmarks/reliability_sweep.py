@@ -69,9 +69,17 @@ def _preload() -> None:
 
     from paidvit.cli import COMMAND_MODULES
 
-    for name in (*COMMAND_MODULES, "paidvit.train.loop", "paidvit.eval.evaluation",
-                 "paidvit.eval.report", "paidvit.eval.kelvins", "paidvit.inference.predictor",
-                 "paidvit.synth", "paidvit.export.onnx_export", "paidvit.data.dataset"):  # fmt: skip
+    for name in (
+        *COMMAND_MODULES,
+        "paidvit.train.loop",
+        "paidvit.eval.evaluation",
+        "paidvit.eval.report",
+        "paidvit.eval.kelvins",
+        "paidvit.inference.predictor",
+        "paidvit.synth",
+        "paidvit.export.onnx_export",
+        "paidvit.data.dataset",
+    ):
         try:
             importlib.import_module(name)
         except ImportError as exc:
