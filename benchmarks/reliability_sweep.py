@@ -22,6 +22,7 @@ import json
 import logging
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -32,7 +33,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from sweep.cases import FullDisk  # noqa: E402
 from sweep.catalogue import all_cases  # noqa: E402
-from sweep.runner import OUTCOMES, run_case  # noqa: E402
+from sweep.runner import OUTCOMES, Result, run_case  # noqa: E402
 from sweep.world import REPO, build_world  # noqa: E402
 
 LOG = logging.getLogger("sweep")
@@ -93,7 +94,10 @@ def summarise(results: list[dict]) -> str:
         by_cmd[r["command"]][r["outcome"]] += 1
         by_fault[r["fault"]][r["outcome"]] += 1
     total = collections.Counter(r["outcome"] for r in results)
-    lines = [f"{len(results)} cases: " + ", ".join(f"{total[o]} {o}" for o in OUTCOMES) + ".", ""]
+    lines = [f"{len(results)} cases: " + ", ".join(f"{total[o]} {o}" for o in OUTCOMES) + "."]
+    if total["sweep error"]:
+        lines[0] += f" {total['sweep error']} could not be prepared (listed below)."
+    lines.append("")
     for title, table in (("command", by_cmd), ("fault class", by_fault)):
         lines += [f"| {title} | cases | " + " | ".join(OUTCOMES) + " |",
                   "| --- | --- |" + " --- |" * len(OUTCOMES)]  # fmt: skip
@@ -128,7 +132,13 @@ def main() -> int:
         cases = [c for c in cases if re.search(args.only, f"{c.command}: {c.name}")]
     results = []
     for i, case in enumerate(cases):
-        res = run_case(case, world, args.out / "cases" / f"{i:04d}")
+        try:
+            res = run_case(case, world, args.out / "cases" / f"{i:04d}")
+        except Exception as exc:  # noqa: BLE001 - the sweep's own preparation failed
+            res = Result(rc=None, stderr="", seconds=0.0, outcome="sweep error", reason=repr(exc))
+        finally:
+            if full is not None:  # free the tmpfs for the next full-disk case
+                shutil.rmtree(args.out / "tmpfs" / f"{i:04d}", ignore_errors=True)
         LOG.info("%4d/%d %-8s %s: %s (%.1f s)", i + 1, len(cases), res.outcome, case.command,
                  case.name, res.seconds)  # fmt: skip
         results.append({"command": case.command, "fault": case.fault, "name": case.name,

@@ -131,16 +131,23 @@ def out_cases(
     is_dir: bool,
     suffix: str = "",
     tmpfs: Callable[[Ctx], Path] | None = None,
+    shared_dir: bool = False,
 ) -> Iterator[Case]:
     """Output-path faults: a file or folder in the way, a parent that is a file, a
-    non-empty foreign folder, a full disk (``tmpfs`` gives a full filesystem's folder)."""
+    non-empty foreign folder, a full disk (``tmpfs`` gives a full filesystem's folder).
+
+    ``shared_dir``: the command documents writing its own files into an existing folder
+    (evaluate, score, report, predict): the user's files there must survive, exit 0.
+    """
     if is_dir:
         yield Case(command, "output", "--out is an existing file",
                    lambda c: argv(c, str(c.write("out", "user data\n"))),
                    protect=lambda c: [c.path("out")])  # fmt: skip
-        yield Case(command, "output", "--out is a non-empty folder of the user's",
+        yield Case(command, "documented" if shared_dir else "output",
+                   "--out is a non-empty folder of the user's",
                    lambda c: argv(c, str(c.write("out/notes.txt", "keep me\n").parent)),
-                   protect=lambda c: [c.path("out/notes.txt")])  # fmt: skip
+                   protect=lambda c: [c.path("out/notes.txt")],
+                   expect="ok" if shared_dir else "refuse")  # fmt: skip
     else:
         yield Case(
             command,

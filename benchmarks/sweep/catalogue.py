@@ -69,10 +69,10 @@ def _root_faults(command: str, argv, kinds=("labels", "camera", "image", "mask")
                        expect=expect, timeout=120, expect_in=_names(kind, labels))  # fmt: skip
 
 
-def _names(kind: str, labels: str) -> str:
+def _names(kind: str, labels: str) -> str | tuple[str, ...]:
     """What the error line of a fault in ``kind`` must name."""
-    return {"labels": Path(labels).name, "camera": "camera.json", "image": "img000",
-            "mask": "masks"}[kind]  # fmt: skip
+    return {"labels": (Path(labels).name, "entry 0", "img000001"), "camera": "camera.json",
+            "image": "img000", "mask": ("mask", "img000")}[kind]  # fmt: skip
 
 
 def synth_cases(full) -> Iterator[Case]:

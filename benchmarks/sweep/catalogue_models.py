@@ -26,13 +26,15 @@ def eval_cases(full) -> Iterator[Case]:
                 "--domains", "lightbox", *extra]  # fmt: skip
 
     yield from ckpt_cases("evaluate", lambda c, ck: ev(c, ckpt=ck))
-    yield from out_cases("evaluate", lambda c, out: ev(c, out=out), is_dir=True, tmpfs=full)
+    yield from out_cases(
+        "evaluate", lambda c, out: ev(c, out=out), is_dir=True, tmpfs=full, shared_dir=True
+    )
     yield from _root_faults("evaluate", lambda c, root: ev(c, root=root),
                             kinds=("labels", "camera", "image"), labels=TEST_LABELS)  # fmt: skip
-    for opt in ("--batch-size", "--workers"):
+    for opt, low in (("--batch-size", "0"), ("--workers", "-1")):  # 0 workers: load in-process
         yield from count_cases("evaluate", opt, lambda v, o=opt: ["evaluate", "--checkpoint",
                                "C", "--data", "D", "--out", "O", o, v],
-                               values=("0", "-1", "1000000000", "abc"))  # fmt: skip
+                               values=(low, "1000000000", "abc", "1_0"))  # fmt: skip
     yield Case("evaluate", "value", "--domains bogus", lambda c: [*ev(c), "--domains", "bogus"])
     yield Case(
         "evaluate", "value", "--device cuda (no GPU)", lambda c: [*ev(c), "--device", "cuda"]
@@ -118,7 +120,7 @@ def score_cases(full) -> Iterator[Case]:
     yield from _root_faults("score", lambda c, root: score(c, c.world / "sub.csv", root=root),
                             kinds=("labels",), labels=TEST_LABELS)  # fmt: skip
     yield from out_cases("score", lambda c, out: score(c, c.world / "sub.csv", "--out", out),
-                         is_dir=True, tmpfs=full)  # fmt: skip
+                         is_dir=True, tmpfs=full, shared_dir=True)  # fmt: skip
 
 
 def submit_cases(full) -> Iterator[Case]:
@@ -213,7 +215,8 @@ def report_cases(full) -> Iterator[Case]:
             timeout=120,
         )
     yield from out_cases("report", lambda c, out: [*rep(c, c.world / "eval")[:3], "--out", out,
-                         "--no-gradcam", "--no-progress"], is_dir=True, tmpfs=full)  # fmt: skip
+                         "--no-gradcam", "--no-progress"], is_dir=True, tmpfs=full,
+                         shared_dir=True)  # fmt: skip
 
 
 def _broken_eval(c: Ctx, target: str, text: str | None) -> Path:
@@ -243,7 +246,9 @@ def predict_cases(full) -> Iterator[Case]:
                 *extra]  # fmt: skip
 
     yield from ckpt_cases("predict", lambda c, ck: pr(c, ckpt=ck))
-    yield from out_cases("predict", lambda c, out: pr(c, out=out), is_dir=True, tmpfs=full)
+    yield from out_cases(
+        "predict", lambda c, out: pr(c, out=out), is_dir=True, tmpfs=full, shared_dir=True
+    )
     for name, mutate in IMAGE_FAULTS:
         yield Case(
             "predict", "input file", name, lambda c, m=mutate: pr(c, _faulty_image(c, image(c), m))
@@ -353,15 +358,15 @@ def ablate_cases(full) -> Iterator[Case]:
         lambda c: ab(c, "--configs", str(TINY), "--runs", str(c.run), "--boxes", "file"),
     )
     yield Case("ablate", "output", "--out is a file",
-               lambda c: [*ab(c, "--configs", str(TINY), "--runs", str(c.run))[:3],
-                          str(c.write("f", "x")), "--configs", str(TINY), "--runs", str(c.run)],
+               lambda c: ["ablate", "--data", str(c.data), "--out", str(c.write("f", "x")),
+                          "--configs", str(TINY), "--runs", str(c.run)],
                protect=lambda c: [c.path("f")])  # fmt: skip
-    for opt in ("--batch-size", "--workers"):
+    for opt, low in (("--batch-size", "0"), ("--workers", "-1")):
         yield from count_cases(
             "ablate",
             opt,
             lambda v, o=opt: ["ablate", "--configs", "x", "--data", "d", "--out", "o", o, v],
-            values=("0", "-1", "abc"),
+            values=(low, "abc", "1_0"),
         )
 
 

@@ -13,6 +13,7 @@ import multiprocessing as mp
 import os
 import re
 import shutil
+import signal
 import sys
 import time
 import traceback
@@ -92,7 +93,7 @@ class Case:
     check: Check | None = None
     protect: Callable[[Ctx], list[Path]] = lambda ctx: []
     timeout: float = 90.0
-    expect_in: str | None = None
+    expect_in: str | tuple[str, ...] | None = None
     signal_after: tuple[float, int] | None = None
 
 
@@ -116,6 +117,8 @@ def _digest(path: Path) -> str:
 
 
 def _child(argv: list[str], cwd: Path, err_path: Path) -> None:
+    # a foreground command's SIGINT (a sweep started with `&` inherits it ignored)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     os.chdir(cwd)
     fd = os.open(err_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     out = os.open(cwd / ".stdout", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -135,6 +138,10 @@ def _child(argv: list[str], cwd: Path, err_path: Path) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(int(rc or 0))
+
+
+def _alternatives(expect_in: str | tuple[str, ...]) -> tuple[str, ...]:
+    return (expect_in,) if isinstance(expect_in, str) else expect_in
 
 
 def _classify(case: Case, ctx: Ctx, res: Result, before: dict[Path, str]) -> None:
@@ -164,7 +171,7 @@ def _classify(case: Case, ctx: Ctx, res: Result, before: dict[Path, str]) -> Non
         case.expect == "refuse"
         and errors
         and case.expect_in
-        and not any(case.expect_in in e for e in errors)
+        and not any(name in e for e in errors for name in _alternatives(case.expect_in))
     ):
         res.outcome, res.reason = (
             "wrong",

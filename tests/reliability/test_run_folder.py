@@ -146,3 +146,16 @@ def test_tensorboard_on_a_full_disk_stops_quietly_and_training_logs_go_on(tmpfs,
         "no more TensorBoard scalars" in caplog.text and "Traceback" not in capfd.readouterr().err
     )
     assert read_metrics(disk)[0][-1]["step"] == 400
+
+
+def test_tensorboard_on_a_disk_full_from_the_start_is_one_line(tmpfs, caplog, capfd):
+    """The writer flushes its first event in its constructor: on a disk already full that
+    raised through ``train`` (a traceback, found by the sweep); now one line, no scalars."""
+    from paidvit.train.run_dir import MetricsLog, RunDir
+
+    disk = tmpfs("64k", full=True)
+    log = MetricsLog(RunDir(disk), enabled=True)
+    log.log("train", 1, loss=1.0)
+    log.close()
+    assert "no TensorBoard scalars in this run" in caplog.text
+    assert "Traceback" not in capfd.readouterr().err

@@ -149,13 +149,8 @@ def _file_problems(
     return problems
 
 
-def _check_split(
-    root: SpeedPlusRoot, split: str, decode: bool, workers: int
-) -> tuple[list[Problem], int, int]:
-    """The problems of one split, its number of label entries and of images with a mask."""
-    records, bad_entries = root.read_split(split)
-    problems = [Problem(split, str(p.file), p.entry, p.filename, p.message) for p in bad_entries]
-    label_file = str(root.label_file(split))
+def _label_problems(records: list[SampleRecord], camera: Camera) -> dict[int, list[str]]:
+    """Per entry: duplicate file names and impossible label poses (no file is read)."""
     seen: dict[str, int] = {}
     per_record: dict[int, list[str]] = {}
     for r in records:
@@ -164,7 +159,32 @@ def _check_split(
                 f"duplicate file name (also entry {seen[r.filename]})"
             )
         seen.setdefault(r.filename, r.entry)
-        per_record.setdefault(r.entry, []).extend(_pose_problems(r, root.camera))
+        per_record.setdefault(r.entry, []).extend(_pose_problems(r, camera))
+    return per_record
+
+
+def checked_labels(root: SpeedPlusRoot, split: str) -> list[SampleRecord]:
+    """The records of a split whose label values are checked, reading no image: for the
+    commands that need only the labels (``score``). Raises :class:`UserError` naming
+    the first bad entry, as :func:`prepare_records` does."""
+    records = root.split(split)
+    problems = [(e, m) for e, msgs in _label_problems(records, root.camera).items() for m in msgs]
+    if problems:
+        entry, message = min(problems)
+        name = next(r.filename for r in records if r.entry == entry)
+        raise UserError(f"{root.label_file(split)}: entry {entry} ({name}): {message} "
+                        f"({len(problems)} problems; see `paidvit data check`)")  # fmt: skip
+    return records
+
+
+def _check_split(
+    root: SpeedPlusRoot, split: str, decode: bool, workers: int
+) -> tuple[list[Problem], int, int]:
+    """The problems of one split, its number of label entries and of images with a mask."""
+    records, bad_entries = root.read_split(split)
+    problems = [Problem(split, str(p.file), p.entry, p.filename, p.message) for p in bad_entries]
+    label_file = str(root.label_file(split))
+    per_record = _label_problems(records, root.camera)
     with ThreadPoolExecutor(max(1, workers)) as pool:
         files = pool.map(
             lambda r: _file_problems(r, root.camera, decode, root.enclosing_root), records
@@ -244,14 +264,16 @@ def prepare_records(
     skip_bad: bool,
     run_dir: str | Path | None = None,
     decode: bool | None = None,
+    skip_hint: str = "or pass --skip-bad to train without them",
 ) -> list[SampleRecord]:
-    """The trainer's entry point: checked records of one split.
+    """The trainer's (and the evaluation's) entry point: checked records of one split.
 
     Raises :class:`~paidvit.errors.UserError` naming the first problem when the split
     has any and ``skip_bad`` is False; otherwise drops the bad samples, writes them to
     ``run_dir`` (when given) and logs how many were skipped. ``decode`` (default: as
     ``skip_bad``) decodes every file strictly, so that damaged images are skipped too;
     without it only headers are read, and a damaged image is refused when it is loaded.
+    ``skip_hint`` ends the refusal (empty where the command has no ``--skip-bad``).
     """
     decode = skip_bad if decode is None else decode
     report = check_dataset(root, [split], decode=decode)
@@ -259,8 +281,8 @@ def prepare_records(
         return root.split(split)
     if not skip_bad:
         raise UserError(f"{report.problems[0]} ({len(report.problems)} problems in "
-                        f"{canonical_split(split)}; run `paidvit data check {root.root}`, "
-                        "or pass --skip-bad to train without them)")  # fmt: skip
+                        f"{canonical_split(split)}; run `paidvit data check {root.root}`"
+                        f"{', ' + skip_hint if skip_hint else ''})")  # fmt: skip
     name = canonical_split(split)
     records, _ = root.read_split(name)
     kept = filter_records(records, report)

@@ -226,7 +226,9 @@ def _domain_predictions(
 def hil_labels(root: SpeedPlusRoot) -> tuple[dict[str, list[SampleRecord]], dict[str, Path]]:
     """The records of every HIL domain whose label file exists, and every HIL label file path."""
     files = {d: root.label_file(d) for d in HIL_DOMAINS}
-    labels = {d: root.split(d) for d in HIL_DOMAINS if files[d].is_file()}
+    from ..data.checks import checked_labels  # NaN or impossible label poses: one line
+
+    labels = {d: checked_labels(root, d) for d in HIL_DOMAINS if files[d].is_file()}
     if not labels:
         raise UserError(f"{root.root}: no lightbox/test.json or sunlamp/test.json to score against")
     return labels, files

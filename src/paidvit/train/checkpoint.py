@@ -225,6 +225,9 @@ def load_model_from_checkpoint(
     from ..models import build_model, without_pretrained_weights
 
     ckpt = load_checkpoint(path)
+    missing = [k for k in ("config", "num_illum_targets", "model") if k not in ckpt]
+    if missing:
+        raise UserError(f"{path}: not a paidvit training checkpoint (no {', '.join(missing)})")
     cfg = config_from_dict(ckpt["config"], f"{path}: stored config")
     # the checkpoint holds every weight: no pretrained file is read or downloaded
     model = build_model(without_pretrained_weights(cfg.model), ckpt["num_illum_targets"])

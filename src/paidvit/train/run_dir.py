@@ -259,9 +259,13 @@ class MetricsLog:
             )
             return
         purge = None if resume_step is None else resume_step + 1
-        self._tb = SummaryWriter(str(run.tensorboard), purge_step=purge)
         self._previous_hook = threading.excepthook
         threading.excepthook = _quiet_event_writer
+        try:  # the writer flushes its first event at once: a full disk fails here
+            self._tb = SummaryWriter(str(run.tensorboard), purge_step=purge)
+        except OSError as exc:
+            logger.error("%s: cannot write (%s); no TensorBoard scalars in this run "
+                         "(metrics.jsonl goes on)", run.tensorboard, reason(exc))  # fmt: skip
 
     @staticmethod
     def _truncate(path: Path, step: int) -> None:
