@@ -8,16 +8,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from sweep.cases import (
-    CAMERA_FAULTS,
-    IMAGE_FAULTS,
-    LABEL_FAULTS,
-    MASK_FAULTS,
     TEST_LABELS,
     count_cases,
     faulty_root,
     out_cases,
     train_args,
 )  # fmt: skip
+from sweep.faults import CAMERA_FAULTS, IMAGE_FAULTS, LABEL_FAULTS, MASK_FAULTS
 from sweep.runner import Case, Ctx
 from sweep.world import TINY
 

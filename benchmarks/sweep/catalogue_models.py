@@ -7,14 +7,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from sweep.cases import (
-    CAMERA_FAULTS,
-    IMAGE_FAULTS,
     TEST_LABELS,
     ckpt_cases,
     count_cases,
     out_cases,
 )  # fmt: skip
 from sweep.catalogue import _root_faults, _yaml
+from sweep.faults import CAMERA_FAULTS, IMAGE_FAULTS
 from sweep.runner import Case, Ctx
 from sweep.world import TINY
 
