@@ -350,6 +350,7 @@ def _locked_run(c: Ctx) -> list[str]:
 def all_cases(full) -> list[Case]:
     from sweep.catalogue_models import (
         ablate_cases,
+        adapt_cases,
         demo_cases,
         eval_cases,
         export_cases,
@@ -372,6 +373,7 @@ def all_cases(full) -> list[Case]:
         lambda: predict_cases(full),
         lambda: export_cases(full),
         lambda: ablate_cases(full),
+        lambda: adapt_cases(full),
         demo_cases,
     ):
         cases.extend(builder())

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from sweep.cases import (
     TEST_LABELS,
+    faulty_root,
     ckpt_cases,
     count_cases,
     out_cases,
@@ -367,6 +368,56 @@ def ablate_cases(full) -> Iterator[Case]:
             lambda v, o=opt: ["ablate", "--configs", "x", "--data", "d", "--out", "o", o, v],
             values=(low, "abc", "1_0"),
         )
+
+
+def adapt_cases(full) -> Iterator[Case]:
+    def ad(c, *extra, ckpt=None, root=None, out=None):
+        return ["adapt", "--checkpoint", str(ckpt or c.run), "--data", str(root or c.data),
+                "--domain", "lightbox", "--out", out or str(c.path("adapted")), "--steps", "2",
+                "--images", "4", "--no-progress", *extra]  # fmt: skip
+
+    yield from ckpt_cases("adapt", lambda c, ck: ad(c, ckpt=ck))
+    yield from out_cases("adapt", lambda c, out: ad(c, out=out), is_dir=True, tmpfs=full)
+    yield Case(
+        "adapt",
+        "documented",
+        "the domain's label file deleted (adapt never reads it)",
+        lambda c: ad(c, root=_no_test_labels(c)),
+        expect="ok",
+        timeout=180,
+    )
+    yield Case(
+        "adapt",
+        "input file",
+        "a domain with no images",
+        lambda c: ad(c, root=_no_images(c)),
+        expect_in="lightbox",
+    )
+    for name, mutate in CAMERA_FAULTS[:6]:
+        yield Case("adapt", "input file", name,
+                   lambda c, m=mutate: ad(c, root=faulty_root(c, "camera", m, TEST_LABELS)),
+                   expect_in="camera.json")  # fmt: skip
+    for opt, values in (("--images", ("0", "-1", "1000000000000", "abc")),
+                        ("--steps", ("0", "-1", "1000000000000", "1_0"))):  # fmt: skip
+        for value in values:
+            yield Case("adapt", "value", f"{opt} {value!r}",
+                       lambda c, o=opt, v=value: [*ad(c)[:-5], o, v, "--no-progress"],
+                       expect_in=opt)  # fmt: skip
+    yield Case("adapt", "value", "--domain bogus", lambda c: [*ad(c), "--domain", "moon"])
+    for name, text in _boxes_faults()[:5]:
+        yield Case(
+            "adapt",
+            "csv",
+            f"--boxes-file: {name}",
+            lambda c, t=text: [*ad(c), "--boxes-file", str(c.write("boxes.csv", t))],
+        )
+
+
+def _no_images(c: Ctx) -> Path:
+    root = c.copy(c.data, "data")
+    for image in (root / "lightbox" / "images").iterdir():
+        image.unlink()
+    return root
 
 
 def demo_cases() -> Iterator[Case]:
