@@ -1,5 +1,5 @@
 """The cases of the commands that read a model or its outputs: evaluate, submit, score,
-report, predict, export, ablate, demo and lab (see :mod:`sweep.catalogue`)."""
+report, predict, export, ablate, adapt, demo and lab (see :mod:`sweep.catalogue`)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 
 from sweep.cases import (
     TEST_LABELS,
-    faulty_root,
     ckpt_cases,
     count_cases,
+    faulty_root,
     out_cases,
 )  # fmt: skip
 from sweep.catalogue import _root_faults, _yaml
