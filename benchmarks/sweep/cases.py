@@ -3,6 +3,7 @@ the places it writes. Each builder returns :class:`~sweep.runner.Case` objects."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
@@ -169,15 +170,13 @@ def out_cases(
 
 
 def _fill(folder: Path) -> None:
-    with open(folder / "filler", "wb") as f:
-        try:
-            while True:
-                f.write(b"\0" * 65536)
-        except OSError:
-            pass
-    # leave ~16 KB: enough to create a file, not to write an output
-    size = (folder / "filler").stat().st_size
-    os.truncate(folder / "filler", max(0, size - 16384))
+    """Write into ``folder`` until its file system has no byte left (unbuffered: a
+    buffered close would fail on the last flush)."""
+    for name, chunk in (("filler", 65536), ("filler2", 1)):
+        with open(folder / name, "wb", buffering=0) as f:
+            with contextlib.suppress(OSError):
+                while True:
+                    f.write(b"\0" * chunk)
 
 
 class FullDisk:

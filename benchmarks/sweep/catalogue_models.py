@@ -3,6 +3,7 @@ report, predict, export, ablate, adapt, demo and lab (see :mod:`sweep.catalogue`
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -97,17 +98,19 @@ SUBMISSION_FAULTS = [
 """Faults of a Kelvins submission (made from the world's own good one)."""
 
 
+STABLY_NORMALISED = ("quaternion 1e-300", "quaternion 1e300,1e300")
+"""Quaternions scored after the stable normalisation docs/reliability.md documents."""
+
+
 def score_cases(full) -> Iterator[Case]:
     def score(c, sub, *extra, root=None):
         return ["score", "--submission", str(sub), "--data", str(root or c.data), *extra]
 
     for name, make in SUBMISSION_FAULTS:
-        yield Case(
-            "score",
-            "csv",
-            f"submission: {name}",
-            lambda c, m=make: score(c, c.write("sub.csv", m(*_submission_rows(c)))),
-        )
+        documented = name in STABLY_NORMALISED
+        yield Case("score", "documented" if documented else "csv", f"submission: {name}",
+                   lambda c, m=make: score(c, c.write("sub.csv", m(*_submission_rows(c)))),
+                   expect="ok" if documented else "refuse")  # fmt: skip
     yield Case("score", "path", "submission missing", lambda c: score(c, c.path("nope.csv")))
     yield Case("score", "path", "submission is a FIFO", lambda c: score(c, c.fifo("s.csv")))
     yield Case(
@@ -229,8 +232,12 @@ def _broken_eval(c: Ctx, target: str, text: str | None) -> Path:
         cells = lines[1].split(",")
         cells[4] = "nan"
         path.write_text("\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n")
-    elif text == "NaN":
-        path.write_text(path.read_text().replace("0.", 'NaN, "x": 0.', 1))
+    elif text == "NaN":  # the first number of the first table row
+        data = json.loads(path.read_text())
+        row = next(iter(next(iter(data["domains"].values())).values()))
+        key = next(k for k, v in row.items() if isinstance(v, float))
+        row[key] = float("nan")
+        path.write_text(json.dumps(data, allow_nan=True))
     else:
         path.write_text(text)
     return ev

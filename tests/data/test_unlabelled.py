@@ -15,11 +15,24 @@ def test_the_listing_is_the_images_folder_sorted_without_the_labels(broken_copy)
     (folder / "a_first.PNG").write_bytes((folder / "img000001.jpg").read_bytes())
     (folder / "notes.txt").write_text("not an image")
     (folder / ".hidden.jpg").write_bytes(b"")
-    (folder / "sub.jpg").mkdir()  # not a regular file
     records = list_domain_images(open_speedplus(broken_copy), "lightbox")
     names = [r.filename for r in records]
     assert names == ["a_first.PNG", *sorted(p.name for p in folder.glob("img*.jpg"))]
     assert all(r.domain == "lightbox" and r.image_path == folder / r.filename for r in records)
+
+
+@pytest.mark.parametrize("make", ["fifo", "folder", "broken link", "link loop", "device link"])
+def test_an_image_named_entry_that_is_not_a_regular_file_is_refused(broken_copy, make):
+    """Found by the reliability sweep: such an entry was silently left out of a submission."""
+    import os
+
+    path = broken_copy / "lightbox" / "images" / "img000001.jpg"
+    path.unlink()
+    {"fifo": lambda: os.mkfifo(path), "folder": path.mkdir, "broken link": lambda: path.symlink_to("gone.jpg"),
+     "link loop": lambda: path.symlink_to(path.name),
+     "device link": lambda: path.symlink_to("/dev/zero")}[make]()  # fmt: skip
+    with pytest.raises(UserError, match="img000001.jpg"):
+        list_domain_images(open_speedplus(broken_copy), "lightbox")
 
 
 def test_missing_or_empty_folders_and_shared_folders_are_one_line_errors(broken_copy):

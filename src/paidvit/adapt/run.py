@@ -141,11 +141,11 @@ def _base(request: AdaptRequest):
     """``(model, cfg, extra, base path)`` of the base checkpoint with the adapt settings."""
     from ..eval.evaluation import checkpoint_file
     from ..train import load_model_from_checkpoint
-    from ..train.checkpoint import load_checkpoint
+    from ..train.checkpoint import load_checkpoint, require_model_keys
     from ..train.runtime import resolve_device
 
     path = checkpoint_file(request.checkpoint).resolve()
-    stored = load_checkpoint(path)
+    stored = require_model_keys(load_checkpoint(path), path)
     if stored.get("adapted"):
         logger.info("%s is itself adapted (%s): adapting it further", path,
                     stored["adapted"].get("domain"))  # fmt: skip

@@ -174,7 +174,8 @@ def _erase_place(
     aspect = math.exp(rng.uniform(math.log(1 / 3), math.log(3)))
     ew = min(math.sqrt(frac * bw * bh * aspect), bw)
     eh = min(frac * bw * bh / ew, bh)
-    ex, ey = rng.uniform(x1, x2 - ew), rng.uniform(y1, y2 - eh)
+    # a box (nearly) outside the image clamps to less than the rectangle: start at x1/y1
+    ex, ey = rng.uniform(x1, max(x1, x2 - ew)), rng.uniform(y1, max(y1, y2 - eh))
     return int(ey), int(math.ceil(ey + eh)), int(ex), int(math.ceil(ex + ew)), float(rng.uniform())
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
+from ..files import regular_file
 from .speedplus import SPLITS, SpeedPlusRoot, canonical_split
 
 IMAGE_SUFFIXES: tuple[str, ...] = (".jpg", ".jpeg", ".png")
@@ -56,10 +57,12 @@ def list_domain_images(root: SpeedPlusRoot, domain: str) -> list[ImageRecord]:
     folder = images_folder(root, domain)
     if not folder.is_dir():
         raise UserError(f"{folder}: images folder not found")
+    # every image-named entry must be a regular file in the root: a FIFO, a folder or a
+    # broken link named like an image was silently left out of the submission
     files = sorted(
-        p
+        regular_file(p, "image", root=root.enclosing_root)
         for p in folder.iterdir()
-        if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".") and p.is_file()
+        if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
     )
     if not files:
         raise UserError(f"{folder}: no images ({', '.join(IMAGE_SUFFIXES)})")

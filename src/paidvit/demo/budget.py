@@ -17,6 +17,10 @@ _UNITS_S: dict[str, float] = {"s": 1.0, "m": 60.0, "min": 60.0, "h": 3600.0, "d"
 _DURATION = re.compile(r"\s*(\d+(?:\.\d+)?)\s*(s|min|m|h|d)?\s*")
 
 
+MAX_BUDGET_S = 7 * 24 * 3600.0
+"""A week: a longer budget is a typo (``1000000h``), not a plan."""
+
+
 def parse_duration_s(text: str) -> float:
     """``"2h"``, ``"90m"``, ``"45min"``, ``"30s"``, ``"1.5h"`` or plain seconds → seconds.
 
@@ -29,8 +33,9 @@ def parse_duration_s(text: str) -> float:
             raise UserError(f"--budget: cannot read {text!r} as a duration (e.g. 2h, 90m, 600s)")
         total += float(match[1]) * _UNITS_S[match[2] or "s"]
         pos = match.end()
-    if total <= 0:
-        raise UserError(f"--budget must be a positive duration, got {text!r}")
+    if not 0 < total <= MAX_BUDGET_S:
+        raise UserError(f"--budget must be a positive duration of at most "
+                        f"{format_duration(MAX_BUDGET_S)}, got {text!r}")  # fmt: skip
     return total
 
 

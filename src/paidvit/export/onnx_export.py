@@ -126,12 +126,15 @@ def _export(graph: PoseGraph, args: tuple[Tensor, ...], opset: int, exporter: st
 
 
 def check_export_target(path: str | Path, opset: int, exporter: Exporter = "torchscript") -> Path:
-    """Raise :class:`UserError` unless ``path``'s folder exists and is writable, ``path``
-    is not a folder, and ``opset`` is in 17..:data:`MAX_OPSET` of the exporter."""
+    """Raise :class:`UserError` unless ``path`` ends in ``.onnx``, its folder exists and is
+    writable, ``path`` is not a folder, and ``opset`` is in 17..:data:`MAX_OPSET` of the
+    exporter."""
     if not MIN_OPSET <= opset <= MAX_OPSET[exporter]:
         raise UserError(f"--opset must be in {MIN_OPSET}..{MAX_OPSET[exporter]} for the "
                         f"{exporter} exporter, got {opset}")  # fmt: skip
     path = Path(path)
+    if path.suffix.lower() != ".onnx":
+        raise UserError(f"{path}: an ONNX file must end in .onnx")
     if not path.parent.is_dir():
         raise UserError(f"{path.parent}: output folder not found")
     return check_output_file(path)

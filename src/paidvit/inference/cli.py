@@ -19,9 +19,11 @@ from ..files import check_output_dir, ensure_dir, write_image, write_json
 
 def parse_bbox(text: str) -> tuple[float, float, float, float]:
     """``"x1,y1,x2,y2"`` → 4 floats; :class:`UserError` otherwise."""
+    from ..eval.csv_text import parse_number  # the strict grammar: no 1_0, no ١٢
+
     parts = text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
+        values = tuple(parse_number(p.strip()) for p in parts)
     except ValueError:
         values = ()
     if len(values) != 4:

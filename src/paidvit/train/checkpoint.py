@@ -206,6 +206,14 @@ def load_weights(module: nn.Module, state: Any, what: str) -> None:
     module.load_state_dict(state)
 
 
+def require_model_keys(ckpt: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """``ckpt`` if it holds what rebuilding its model needs; :class:`UserError` otherwise."""
+    missing = [k for k in ("config", "num_illum_targets", "model") if k not in ckpt]
+    if missing:
+        raise UserError(f"{path}: not a paidvit training checkpoint (no {', '.join(missing)})")
+    return ckpt
+
+
 def load_model_from_checkpoint(
     path: str | Path, use_ema: bool = True, device: str | torch.device = "cpu"
 ) -> tuple[nn.Module, Config, dict[str, Any]]:
@@ -224,10 +232,7 @@ def load_model_from_checkpoint(
     """
     from ..models import build_model, without_pretrained_weights
 
-    ckpt = load_checkpoint(path)
-    missing = [k for k in ("config", "num_illum_targets", "model") if k not in ckpt]
-    if missing:
-        raise UserError(f"{path}: not a paidvit training checkpoint (no {', '.join(missing)})")
+    ckpt = require_model_keys(load_checkpoint(path), path)
     cfg = config_from_dict(ckpt["config"], f"{path}: stored config")
     # the checkpoint holds every weight: no pretrained file is read or downloaded
     model = build_model(without_pretrained_weights(cfg.model), ckpt["num_illum_targets"])
