@@ -28,9 +28,14 @@ def test_an_image_named_entry_that_is_not_a_regular_file_is_refused(broken_copy,
 
     path = broken_copy / "lightbox" / "images" / "img000001.jpg"
     path.unlink()
-    {"fifo": lambda: os.mkfifo(path), "folder": path.mkdir,
-     "broken link": lambda: path.symlink_to("gone.jpg"), "link loop": lambda: path.symlink_to(path.name),
-     "device link": lambda: path.symlink_to("/dev/zero")}[make]()  # fmt: skip
+    makers = {
+        "fifo": lambda: os.mkfifo(path),
+        "folder": path.mkdir,
+        "broken link": lambda: path.symlink_to("gone.jpg"),
+        "link loop": lambda: path.symlink_to(path.name),
+        "device link": lambda: path.symlink_to("/dev/zero"),
+    }
+    makers[make]()
     with pytest.raises(UserError, match="img000001.jpg"):
         list_domain_images(open_speedplus(broken_copy), "lightbox")
 
