@@ -17,7 +17,7 @@ from sweep.cases import (
 from sweep.catalogue import _root_faults, _yaml
 from sweep.faults import CAMERA_FAULTS, IMAGE_FAULTS
 from sweep.runner import Case, Ctx
-from sweep.world import TINY
+from sweep.world import TINY, fast_sets
 
 
 def eval_cases(full) -> Iterator[Case]:
@@ -235,8 +235,7 @@ def _broken_eval(c: Ctx, target: str, text: str | None) -> Path:
     elif text == "NaN":  # the first number of the first table row
         data = json.loads(path.read_text())
         row = next(iter(next(iter(data["domains"].values())).values()))
-        key = next(k for k, v in row.items() if isinstance(v, float))
-        row[key] = float("nan")
+        row["E_R_deg"]["median"] = float("nan")
         path.write_text(json.dumps(data, allow_nan=True))
     else:
         path.write_text(text)
@@ -332,9 +331,13 @@ def export_cases(full) -> Iterator[Case]:
 
 
 def ablate_cases(full) -> Iterator[Case]:
-    def ab(c, *extra):
+    def ab(c, *extra):  # the world's run is the tiny config with the fast settings
         return ["ablate", "--data", str(c.data), "--out", str(c.path("ab")), "--no-progress",
-                "--domains", "lightbox", *extra]  # fmt: skip
+                "--domains", "lightbox", *fast_sets(), *extra]  # fmt: skip
+
+    yield Case("ablate", "documented", "the world's run, evaluated (no training)",
+               lambda c: ab(c, "--configs", str(TINY), "--runs", str(c.run)), expect="ok",
+               timeout=180)  # fmt: skip
 
     yield Case("ablate", "path", "--configs missing", lambda c: ab(c, "--configs", "nope.yaml"))
     yield Case(
@@ -357,12 +360,13 @@ def ablate_cases(full) -> Iterator[Case]:
     )
     yield Case("ablate", "value", "--domains bogus",
                lambda c: [*ab(c, "--configs", str(TINY), "--runs", str(c.run)),
-                          "--domains", "bogus"])  # fmt: skip
+                          "--domains", "bogus"], expect_in="bogus")  # fmt: skip
     yield Case(
         "ablate",
         "value",
         "--boxes file without --boxes-file",
         lambda c: ab(c, "--configs", str(TINY), "--runs", str(c.run), "--boxes", "file"),
+        expect_in="--boxes-file",
     )
     yield Case("ablate", "output", "--out is a file",
                lambda c: ["ablate", "--data", str(c.data), "--out", str(c.write("f", "x")),

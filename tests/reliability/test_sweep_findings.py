@@ -58,3 +58,19 @@ def test_adapt_refuses_a_checkpoint_without_its_config(speedplus_mini, tmp_path,
     one_line_error(capsys, ["adapt", "--checkpoint", str(path), "--data", str(speedplus_mini),
                             "--domain", "lightbox", "--out", str(tmp_path / "a")],
                    "c.pt", "not a paidvit training checkpoint")  # fmt: skip
+
+
+def test_a_metrics_file_with_a_nan_is_refused_naming_the_key(tmp_path):
+    import json
+
+    from paidvit.eval.tables import read_table
+
+    table = {"sources": {"truth": "oracle"},
+             "domains": {"lightbox": {"truth": {"E_R_deg": {"median": float("nan")}}}}}  # fmt: skip
+    path = tmp_path / "metrics.json"
+    path.write_text(json.dumps(table))
+    with pytest.raises(UserError, match=r"domains.lightbox.truth.E_R_deg.median is not a finite"):
+        read_table(path)
+    table["domains"]["lightbox"]["truth"]["E_R_deg"]["median"] = 12.5
+    path.write_text(json.dumps(table))
+    assert read_table(path)["domains"]["lightbox"]["truth"]["E_R_deg"]["median"] == 12.5

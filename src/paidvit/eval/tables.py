@@ -13,6 +13,7 @@ through :meth:`DomainPredictions.scores`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -189,4 +190,20 @@ def read_table(path: str | Path) -> dict[str, Any]:
     if not isinstance(table.get("sources"), dict):
         raise UserError(f"{path}: a metrics file of an older paidvit (no 'sources' object: "
                         "one row per box source); evaluate again")  # fmt: skip
+    where = _non_finite_key(table["domains"], "domains")
+    if where is not None:  # evaluate writes finite numbers only: the file was changed
+        raise UserError(f"{path}: {where} is not a finite number; evaluate again")
     return table
+
+
+def _non_finite_key(value: Any, key: str) -> str | None:
+    """The dotted key of the first NaN or infinite number under ``value``, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return key
+    children = value.items() if isinstance(value, dict) else (
+        enumerate(value) if isinstance(value, list) else ())  # fmt: skip
+    for name, child in children:
+        found = _non_finite_key(child, f"{key}.{name}")
+        if found is not None:
+            return found
+    return None

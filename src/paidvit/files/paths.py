@@ -64,7 +64,7 @@ def regular_file(
     except OSError as exc:
         raise UserError(f"{path}: cannot read the {what} ({reason(exc)})") from None
     if stat.S_ISDIR(mode):
-        raise UserError(f"{path}: is a folder, not a {what}")
+        raise UserError(f"{path}: is a folder, not {'an' if what[0] in 'aeiou' else 'a'} {what}")
     if not stat.S_ISREG(mode):
         raise UserError(f"{path}: {_kind(mode)}, not a regular file; refusing to read it")
     if root is not None and not outside_root_allowed():
