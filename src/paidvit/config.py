@@ -220,6 +220,9 @@ class LossConfig:
     """Smooth-L1 transition of L_illum (targets scaled to about [0, 1])."""
     kpt_beta: float = ranged(0.01, ge=0.0)
     """Smooth-L1 transition of L_ppc and L_se2, in crop sides (0.01 ≈ 2 px at 224 input)."""
+    consistency_scale: str = choice("crop", ("crop", "teacher"))
+    """The pixel unit of L_ppc and L_se2: the crop side (the paper's) or the teacher's
+    keypoint spread (scale-free: ``paidvit adapt``'s, see ``adapt.consistency_scale``)."""
     consistency_fraction: float = ranged(0.5, gt=0.0, le=1.0)
     """Share of the batch (the first ⌈f·B⌉ samples) on which the strong and rotated views
     are run for L_ppc / L_se2; 1.0 uses every sample (≈3 forward passes per step)."""
@@ -301,6 +304,10 @@ class AdaptConfig:
     entropy: float = ranged(1.0, ge=0.0)
     ppc: float = ranged(1.0, ge=0.0)
     se2: float = ranged(1.0, ge=0.0)
+    consistency_scale: str = choice("crop", ("crop", "teacher"))
+    """The unit of the consistency terms: ``crop`` (the training's crop side) or
+    ``teacher`` (the teacher's keypoint spread, under which predicting the target farther
+    away lowers nothing; measured in docs/benchmarks.md: it does not stop the depth drift)."""
     params: list[str] = texts(lambda: list(ADAPT_PARAMS), "parameter name pattern")
 
 

@@ -185,7 +185,12 @@ def _record(cfg: Config, path: Path, extra: dict, root, crops, params: list[str]
         "box_source": crops.box_source,
         "params": params,
         "parameter_count": int(sum(sizes[n].numel() for n in params)),
-        "objective": {"entropy": cfg.adapt.entropy, "ppc": cfg.adapt.ppc, "se2": cfg.adapt.se2},
+        "objective": {
+            "entropy": cfg.adapt.entropy,
+            "ppc": cfg.adapt.ppc,
+            "se2": cfg.adapt.se2,
+            "consistency_scale": cfg.adapt.consistency_scale,
+        },
         "settings": _settings(cfg),
     }
 

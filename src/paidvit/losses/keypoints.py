@@ -28,6 +28,21 @@ def project_keypoints(
     return project_points(x_cam, K[:, None], None if dist is None else dist[:, None])
 
 
+def keypoint_spread(uv: Tensor) -> Tensor:
+    """``(B,)`` RMS distance in pixels of the keypoints ``uv (B, N, 2)`` from their centroid."""
+    centred = uv - uv.mean(dim=1, keepdim=True)
+    return centred.square().sum(dim=-1).mean(dim=1).sqrt().clamp_min(1e-6)
+
+
+def consistency_scale(uv_teacher: Tensor, crop_side: Tensor, scale: str) -> Tensor:
+    """The ``(B,)`` pixel unit of L_ppc / L_se2: the crop side (``"crop"``, the paper's)
+    or the teacher's own keypoint spread (``"teacher"``, detached): then moving the target
+    farther away, which shrinks both projections, no longer lowers the disagreement."""
+    if scale == "teacher":
+        return keypoint_spread(uv_teacher.detach())
+    return crop_side
+
+
 def keypoint_disagreement(
     uv_student: Tensor, uv_teacher: Tensor, crop_side: Tensor, beta: float
 ) -> Tensor:

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 from torch import Tensor
 
-from .keypoints import keypoint_disagreement, project_keypoints
+from .keypoints import consistency_scale, keypoint_disagreement, project_keypoints
 
 
 def ppc_loss(
     R_student: Tensor, t_student: Tensor, R_weak: Tensor, t_weak: Tensor,
-    K: Tensor, dist: Tensor | None, crop: Tensor, beta: float,
+    K: Tensor, dist: Tensor | None, crop: Tensor, beta: float, scale: str = "crop",
 ) -> Tensor:  # fmt: skip
     """Keypoint disagreement of the fully augmented (student) view's pose with the weak
     view's (the teacher).
@@ -24,4 +24,5 @@ def ppc_loss(
     """
     uv_student = project_keypoints(R_student, t_student, K, dist)
     uv_weak = project_keypoints(R_weak, t_weak, K, dist)
-    return keypoint_disagreement(uv_student, uv_weak, crop[:, 2], beta)
+    unit = consistency_scale(uv_weak, crop[:, 2], scale)
+    return keypoint_disagreement(uv_student, uv_weak, unit, beta)

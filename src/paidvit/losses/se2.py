@@ -8,12 +8,12 @@ from __future__ import annotations
 from torch import Tensor
 
 from ..geometry import se2_rotate_pose
-from .keypoints import keypoint_disagreement, project_keypoints
+from .keypoints import consistency_scale, keypoint_disagreement, project_keypoints
 
 
 def se2_loss(
     R_rotated: Tensor, t_rotated: Tensor, theta_rad: Tensor, R_plain: Tensor, t_plain: Tensor,
-    K: Tensor, dist: Tensor | None, crop: Tensor, beta: float,
+    K: Tensor, dist: Tensor | None, crop: Tensor, beta: float, scale: str = "crop",
 ) -> Tensor:  # fmt: skip
     """SE(2) consistency of the pose predicted on the view rotated by ``theta_rad (B,)``.
 
@@ -29,4 +29,5 @@ def se2_loss(
     R_back, t_back = se2_rotate_pose(R_rotated, t_rotated, -theta_rad)
     uv_back = project_keypoints(R_back, t_back, K, dist)
     uv_plain = project_keypoints(R_plain, t_plain, K, dist)
-    return keypoint_disagreement(uv_back, uv_plain, crop[:, 2], beta)
+    unit = consistency_scale(uv_plain, crop[:, 2], scale)
+    return keypoint_disagreement(uv_back, uv_plain, unit, beta)
