@@ -316,11 +316,18 @@ def rerender_hil(root: Path, spec, workers: int) -> None:
     logger.info("re-rendered lightbox and sunlamp in %s", root)
 
 
-def _previous(out: Path) -> dict[tuple[str, int], dict[str, Any]]:
+def _previous_seconds(out: Path) -> dict[str, float]:
+    """``{"G0-seed0": 1489.0, ...}``: the training time of every run an earlier command
+    trained, kept in ``OUT/shift.json`` across commands that run other stages or seeds."""
     path = out / "shift.json"
     if not path.is_file():
         return {}
-    return {(r["stage"], r["seed"]): r for r in json.loads(path.read_text()).get("rows", [])}
+    data = json.loads(path.read_text())
+    times = dict(data.get("train_seconds", {}))
+    for r in data.get("rows", []):
+        if r.get("train_seconds") is not None:
+            times.setdefault(f"{r['stage']}-seed{r['seed']}", r["train_seconds"])
+    return times
 
 
 def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
@@ -346,7 +353,7 @@ def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
     cfg = build_config(recipe, RunOptions(out=out, device=args.device), steps)
     planned = [(stage, seed) for seed in args.seeds for stage in args.stages]
     chance_stage = "g3" if "g3" in args.stages else args.stages[0]
-    previous = _previous(out)
+    previous = _previous_seconds(out)
     result = {
         "budget": budget_line(recipe, cfg, steps),
         "machine": machine_info(1),
@@ -355,12 +362,16 @@ def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
         "planned": [f"{STAGE_LABELS[s]}-seed{n}" for s, n in planned],
     }
     result["pending"] = list(result["planned"])
+    result["train_seconds"] = dict(previous)
     for stage, seed in planned:
         if args.finished_only and run_state(out / "runs" / f"{stage}-seed{seed}") != "finished":
             continue  # stays pending
         row = run_one(recipe, out, stage, seed, steps, args.device)
+        key = f"{row['stage']}-seed{seed}"
         if row["train_seconds"] is None:  # reused: the time of the run that trained it
-            row["train_seconds"] = previous.get((row["stage"], seed), {}).get("train_seconds")
+            row["train_seconds"] = previous.get(key)
+        else:
+            result["train_seconds"][key] = row["train_seconds"]
         result["rows"].append(row)
         result["pending"].remove(f"{row['stage']}-seed{seed}")
         if "chance" not in result and stage == chance_stage:  # G3's rotation target if run
