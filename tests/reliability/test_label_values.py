@@ -72,3 +72,22 @@ def test_a_checkpoint_without_its_config_is_one_line(checkpoint, tmp_path, capsy
     torch.save(ckpt, path)
     one_line_error(capsys, ["export", "--checkpoint", str(path), "--out", str(tmp_path / "m.onnx")],
                    "no-config.pt", "not a paidvit training checkpoint (no config)")  # fmt: skip
+
+
+def test_every_domain_s_labels_are_checked_once_before_any_inference(
+    speedplus_mini, checkpoint, tmp_path, capsys, monkeypatch
+):
+    """A bad label in the second domain is found before the first domain is predicted."""
+    import paidvit.eval.evaluation as evaluation
+
+    root = shutil.copytree(speedplus_mini, tmp_path / "root")
+    _break_first_entry(root / "sunlamp" / "test.json", BAD_LABELS[2][0])
+
+    def no_inference(*args, **kwargs):
+        raise AssertionError("inference ran before the labels were checked")
+
+    monkeypatch.setattr(evaluation, "predict_domain", no_inference)
+    one_line_error(capsys, ["evaluate", "--checkpoint", str(checkpoint), "--data", str(root),
+                            "--out", str(tmp_path / "ev"), "--domains", "lightbox", "sunlamp",
+                            "--no-progress", "--no-report"],
+                   "sunlamp/test.json", "entry 0", "behind the camera")  # fmt: skip

@@ -24,6 +24,7 @@ from typing import Any
 from ..adapt.record import adapted_summary
 from ..config import Config
 from ..data import SpeedPlusRoot, open_speedplus
+from ..data.checks import prepare_records
 from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..inference.tta import check_tta
@@ -162,6 +163,8 @@ def evaluate_checkpoint(
         ckpt_path, use_ema=options.use_ema, device=device
     )
     domains = resolve_domains(root, options.domains, cfg.eval.domains)
+    for domain in domains:  # the labels are the reference: an impossible pose is one line
+        prepare_records(root, domain, skip_bad=False, skip_hint="")  # before any inference
     sources = make_box_sources(model, cfg, root, domains, options)
     settings = EvalSettings(
         device=device,

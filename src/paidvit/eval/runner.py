@@ -94,12 +94,9 @@ def predict_domain(
     """Predictions for every image of ``domain`` (a canonical split name) of ``root``:
     around the ground-truth boxes (``box_source`` None, recorded as ``truth``) or the
     source's boxes."""
-    from ..data.checks import prepare_records
     from ..train.validate import predict_split
 
-    # the labels are the reference: a NaN, zero or behind-the-camera pose is refused here,
-    # in one line naming the entry, as training refuses it (not after the inference)
-    records = prepare_records(root, domain, skip_bad=False, skip_hint="")
+    records = root.split(domain)
     if box_source is not None:
         poses = predict_poses(model, cfg, root.camera, domain, records, box_source, settings)
         return with_labels(poses, records, root, model)
