@@ -73,6 +73,7 @@ from paidvit.data.mask_index import (
     open_mask_indexes,
     write_mask_index,
 )
+from paidvit.data.thumb_index import ThumbIndex, thumb_folder_in_root, write_thumb_index
 
 IMAGE_SIZE = (1920, 1200)
 IMG, PATCH = 224, 16
@@ -117,17 +118,32 @@ def dataset(
     cfg = load_config(CONFIGS / f"{stage}.yaml")
     opened = open_speedplus(root)
     records = opened.split("train")
-    index = None
-    if after and cache is None:  # the index beside the labels (`data check --write-index`)
+    index, thumbs = None, None
+    if after and cache is None:  # the indexes beside the labels (`data check --write-index`)
         folder = index_folder_in_root(opened, "train")
         index = next((i for i in open_mask_indexes(opened, "train") if i.folder == folder), None)
         if index is None or index.stale(records):  # none, of an older version, or stale
             index = MaskIndex(write_mask_index(records, folder, progress=False))
+        thumbs = _thumb_index(opened, records) if cfg.data.thumb_index else None
     return PoseDataset(
         records, opened.camera, data_cfg=cfg.data, augment_cfg=cfg.augment, img_size=img,
         patch_size=patch, mean=IMAGENET[0], std=IMAGENET[1], train=True, seed=0, cache=cache,
-        mask_index=index, mask_targets=cfg.loss.mask > 0 or not after, augment_on_device=after,
+        mask_index=index, thumb_index=thumbs, mask_targets=cfg.loss.mask > 0 or not after,
+        augment_on_device=after,
     )  # fmt: skip
+
+
+def _thumb_index(opened, records) -> ThumbIndex:
+    """The training split's thumbnail index beside its labels (`data check --write-thumbs`),
+    written when missing or stale."""
+    folder = thumb_folder_in_root(opened, "train")
+    try:
+        index = ThumbIndex(folder)
+        if not index.stale(records):
+            return index
+    except (OSError, ValueError):
+        pass  # none, of an older version, or unreadable
+    return ThumbIndex(write_thumb_index(records, folder, opened.camera.image_size, progress=False))
 
 
 class EpochRunner:

@@ -185,6 +185,12 @@ class DataConfig:
     mask_index: bool = True
     """Read mask boxes and mask targets from the split's mask index instead of decoding the
     PNGs (built into the user cache when missing or stale; see paidvit.data.mask_index)."""
+    thumb_index: bool = True
+    """Read FPM partner images from the training split's thumbnail index (each image
+    decoded once at 1/8: ≈ 36 KB per 1920×1200 image, 1.7 GB for SPEED+'s training split)
+    instead of decoding a second JPEG per sample; built into the user cache when missing
+    or stale, only where FPM draws its partners from the raw training images (see
+    paidvit.data.thumb_index)."""
     skip_bad: bool = False
     """Train without the samples ``paidvit data check`` reports (listed in the run folder)."""
 

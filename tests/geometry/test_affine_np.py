@@ -28,3 +28,13 @@ def test_numpy_twins_match_the_torch_affines() -> None:
                                    rtol=1e-13, atol=1e-10)  # fmt: skip
         np.testing.assert_allclose(invert_affine_np(A), invert_affine(torch.from_numpy(A)).numpy(),
                                    rtol=1e-12, atol=1e-10)  # fmt: skip
+
+
+def test_a_scale_and_shift_inverts_exactly_as_lapack_does() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        (a, d), (b, c) = rng.uniform(0.01, 100, 2), rng.uniform(-3000, 3000, 2)
+        A = np.array([[a, 0.0, b], [0.0, d, c]])
+        lin_inv = np.linalg.inv(A[:, :2])
+        expected = np.concatenate((lin_inv, -(lin_inv @ A[:, 2])[:, None]), 1)
+        np.testing.assert_array_equal(invert_affine_np(A), expected)

@@ -41,6 +41,7 @@ from ..files import (
 )
 from ..geometry import (
     crop_to_input_affine,
+    crop_to_input_affine_np,
     resize_affine,
     speedplus_label_to_pose,
 )
@@ -72,6 +73,14 @@ THUMB_REDUCTION = 8
 """The thumbnail is the whole image decoded at 1/8 (as the raw path decodes FPM partners)."""
 _NO_JITTER = Jitter(1.0, (0.0, 0.0), False, 0.0)
 _FULL = resize_affine(torch.tensor(1.0, dtype=torch.float64))
+_THUMB_AFFINE = resize_affine(torch.tensor(1.0 / THUMB_REDUCTION, dtype=torch.float64))
+
+
+def _with_arrays(entry: dict) -> dict:
+    """An index entry with its hull ``(N, 2)`` and region ``(3,)`` as float64 arrays
+    (converted once, not per sample)."""
+    hull = None if entry["hull"] is None else np.asarray(entry["hull"], dtype=np.float64)
+    return {**entry, "hull": hull, "region": np.asarray(entry["region"], dtype=np.float64)}
 
 
 def _split_dir(split: str) -> str:
@@ -213,18 +222,21 @@ def _covered(
 ) -> bool:
     """Whether the part of the view's footprint inside the image lies in the cached region
     ``(cx, cy, L)`` stored at ``size`` pixels, with one stored pixel of margin (a bounds
-    check on the 4 corners, in numpy: it runs for every view)."""
-    s = out_size - 0.5
-    corners = np.array([[-0.5, -0.5], [s, -0.5], [-0.5, s], [s, s]])
-    A = geom.image_to_input(out_size).numpy()
-    foot = (corners - A[:, 2]) @ np.linalg.inv(A[:, :2]).T  # (4, 2) full-image pixels
+    check on the 4 corners, in plain floats: it runs for every view)."""
+    (a, b, c), (d, e, f) = geom.image_to_input(out_size).tolist()
+    det, s = a * e - b * d, out_size - 0.5
+    xs, ys = [], []
+    for u, v in ((-0.5 - c, -0.5 - f), (s - c, -0.5 - f), (-0.5 - c, s - f), (s - c, s - f)):
+        xs.append((e * u - b * v) / det)  # the corner in full-image pixels
+        ys.append((a * v - d * u) / det)
     w, h = camera.image_size
-    lo = np.maximum(foot.min(0), -0.5)
-    hi = np.minimum(foot.max(0), (w - 0.5, h - 0.5))
-    if (hi <= lo).any():
+    x_lo, x_hi = max(min(xs), -0.5), min(max(xs), w - 0.5)
+    y_lo, y_hi = max(min(ys), -0.5), min(max(ys), h - 0.5)
+    if x_hi <= x_lo or y_hi <= y_lo:
         return True  # the view sees nothing of the image: zeros either way
-    half = region[2] / 2 - region[2] / size
-    return bool(((lo >= region[:2] - half) & (hi <= region[:2] + half)).all())
+    cx, cy, side = region.tolist()
+    half = side / 2 - side / size
+    return cx - half <= x_lo and x_hi <= cx + half and cy - half <= y_lo and y_hi <= cy + half
 
 
 class CacheSource:
@@ -263,7 +275,8 @@ class CacheSource:
                 entries = read_index(path)
                 shapes = expected_shapes(len(entries), self.size, self.camera.image_size,
                                          THUMB_REDUCTION)  # fmt: skip
-                self._arrays[d] = open_arrays(self.folder / d, shapes)
+                mapped = open_arrays(self.folder / d, shapes)
+                self._arrays[d] = tuple(a.view(np.ndarray) for a in mapped)  # cheaper rows
                 indexes[d] = {e["filename"]: (e, i) for i, e in enumerate(entries)}
             hit = indexes[d].get(r.filename)
             if hit is None:
@@ -271,7 +284,7 @@ class CacheSource:
             if hit[0]["q"] != list(r.q_wxyz) or hit[0]["t"] != list(r.t_cam_obj_m):
                 raise UserError(f"{self.folder}: {r.domain}/{r.filename}: cached label differs "
                                 "from the label file (stale cache; rebuild it)")  # fmt: skip
-            rows[r.key] = (d, hit[0], hit[1])
+            rows[r.key] = (d, _with_arrays(hit[0]), hit[1])
         return rows
 
     def __getstate__(self) -> dict:
@@ -281,33 +294,31 @@ class CacheSource:
         if d not in self._arrays:  # reopened in a worker: checked once in __init__
             self._arrays[d] = tuple(
                 np.load(self.folder / d / f"{name}.npy", mmap_mode="r", allow_pickle=False)
-                for name in ARRAY_NAMES
-            )
+                .view(np.ndarray) for name in ARRAY_NAMES
+            )  # fmt: skip
         return self._arrays[d]
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
         d, entry, row = self._rows[record.key]
         images, masks, thumbs = self._split_arrays(d)
-        hull = None if entry["hull"] is None else np.asarray(entry["hull"], dtype=np.float64)
+        hull, region = entry["hull"], entry["region"]
         outline = (mask_outline_points(hull) if hull is not None
                    else outline_of(None, record, R_cam_obj, t_cam_obj, self.camera))  # fmt: skip
-        region = torch.tensor(entry["region"], dtype=torch.float64)
-        region_affine = crop_to_input_affine(region, self.size)
-        region_np = np.asarray(entry["region"], dtype=np.float64)
+        region_affine = torch.from_numpy(crop_to_input_affine_np(region, self.size))
         mask = None
         if entry["has_mask"] and self.mask_targets:
-            bits = np.unpackbits(masks[row], axis=-1)[:, : self.size]
-            mask = ImageSource(bits * np.uint8(255), region_affine)
-        thumb = ImageSource(np.asarray(thumbs[row]), resize_affine(
-            torch.tensor(1.0 / THUMB_REDUCTION, dtype=torch.float64)))  # fmt: skip
+            bits = np.unpackbits(masks[row], axis=-1, count=self.size)
+            mask = ImageSource(np.multiply(bits, 255, out=bits), region_affine)
+        thumb = ImageSource(np.asarray(thumbs[row]), _THUMB_AFFINE)
         cached = ImageSource(np.asarray(images[row]), region_affine)
 
         def sources(geoms: list[ViewGeometry], out_size: int) -> list[ImageSource]:
             out = []
             for g in geoms:
-                if float(g.crop[2]) >= THUMB_REDUCTION * out_size and g.crop[2] > region[2]:
+                side = float(g.crop[2])
+                if side >= THUMB_REDUCTION * out_size and side > region[2]:
                     out.append(thumb)
-                elif _covered(g, out_size, region_np, self.size, self.camera):
+                elif _covered(g, out_size, region, self.size, self.camera):
                     out.append(cached)
                 else:
                     logger.debug("%s: view leaves the cached region; raw decode", record.filename)

@@ -17,28 +17,31 @@ def _check(args: argparse.Namespace) -> int:
     report = check_dataset(args.root, args.splits or None, decode=not args.headers_only,
                            workers=args.workers)  # fmt: skip
     print(report.summary(max_problems=args.max_problems))
-    if args.write_index:
-        _write_indexes(args, report)
+    if (args.write_index or args.write_thumbs) and report.entries:
+        _write_indexes(args, report)  # (no usable camera.json or label file: nothing to index)
     return 0 if report.ok else 1
 
 
 def _write_indexes(args: argparse.Namespace, report) -> None:
-    """A mask index beside each checked split's label file (its good records only)."""
+    """The mask and/or thumbnail index beside each checked split's label file (its good
+    records only; an unwritable one is an OutputError: one line naming the file)."""
     from .checks import filter_records
     from .mask_index import index_folder_in_root, write_mask_index
     from .speedplus import open_speedplus
+    from .thumb_index import thumb_folder_in_root, write_thumb_index
 
-    if not report.entries:
-        return  # no usable camera.json or label file: nothing to index
     root = open_speedplus(args.root)
     for split in report.entries:
         records = filter_records(root.read_split(split)[0], report)
         masks = sum(r.mask_path is not None for r in records)
-        if masks == 0:
-            continue
-        folder = index_folder_in_root(root, split)
-        write_mask_index(records, folder, args.workers)  # OutputError: one line naming the file
-        print(f"mask index: {folder} ({masks} masks)")
+        if args.write_index and masks:
+            folder = index_folder_in_root(root, split)
+            write_mask_index(records, folder, args.workers)
+            print(f"mask index: {folder} ({masks} masks)")
+        if args.write_thumbs and records:
+            folder = thumb_folder_in_root(root, split)
+            write_thumb_index(records, folder, root.camera.image_size, args.workers)
+            print(f"thumbnail index: {folder} ({len(records)} images)")
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -96,6 +99,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also write each split's mask index (boxes and run-length masks) beside its "
         "label file, so that training never decodes the PNG masks",
+    )
+    check.add_argument(
+        "--write-thumbs",
+        action="store_true",
+        help="also write each split's thumbnail index (every image at 1/8, ≈ 36 KB per "
+        "1920×1200 image) beside its label file: FPM partners without a second decode",
     )
     check.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=4, help="reader threads")
     check.add_argument(

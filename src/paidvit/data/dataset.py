@@ -66,6 +66,7 @@ from .photometric import (
 )
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
+from .thumb_index import ThumbIndex
 from .views import KEYPOINTS_M, ViewGeometry, draw_jitter, points_in_input, view_geometry
 
 logger = logging.getLogger(__name__)
@@ -74,6 +75,7 @@ View = dict[str, torch.Tensor]
 Sample = dict[str, object]
 
 _IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+_TRUE, _FALSE = torch.tensor(True), torch.tensor(False)
 _STREAMS = ("geometry", "partner", "plain", "weak", "rotated")
 """The independent random streams of one sample, spawned from (seed, epoch, index)."""
 
@@ -105,6 +107,8 @@ class PoseDataset(Dataset):
         cache: a crop cache folder written by ``paidvit data cache`` (None = raw images;
             default ``data_cfg.cache``).
         mask_index: the split's mask index (raw images; None = decode the PNG masks).
+        thumb_index: the split's thumbnail index (raw images; None = decode the FPM
+            partners' JPEGs).
         mask_targets: build the views' mask targets (False: ``mask`` is zeros and
             ``has_mask`` False; the crop still comes from the mask).
         augment_on_device: ship the training views' drawn augmentation instead of
@@ -128,6 +132,7 @@ class PoseDataset(Dataset):
         depth_ref_m: float = 1.0,
         cache: str | Path | None = None,
         mask_index: MaskIndex | None = None,
+        thumb_index: ThumbIndex | None = None,
         mask_targets: bool = True,
         augment_on_device: bool = False,
     ) -> None:
@@ -151,15 +156,24 @@ class PoseDataset(Dataset):
         self.on_device = augment_on_device and train and augment_cfg.enabled
         self._kernel = motion_kernel_size(augment_cfg.motion_blur.high, augment_cfg.motion_blur.low)
         self._fpm_possible = augment_cfg.fpm.p > 0 and augment_cfg.fpm.lambda_max > 0
+        # the tensors every view shares (collation copies them into each batch)
+        self._K32, self._dist32 = camera.K.to(torch.float32), camera.dist.to(torch.float32)
+        self._no_mask = torch.zeros(1, self.mask_size, self.mask_size)
+        self._no_partner = torch.zeros(img_size, img_size, dtype=torch.uint8)
+        self._nan: dict[int, dict[str, Tensor]] = {}
         cache = cache if cache is not None else data_cfg.cache
-        self.source: SampleSource = self._open_source(cache, mask_index, mask_targets)
+        self.source: SampleSource = self._open_source(cache, mask_index, thumb_index, mask_targets)
 
     def _open_source(
-        self, cache: str | Path | None, mask_index: MaskIndex | None, mask_targets: bool
+        self,
+        cache: str | Path | None,
+        mask_index: MaskIndex | None,
+        thumb_index: ThumbIndex | None,
+        mask_targets: bool,
     ) -> SampleSource:
         if cache is None:
             return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated, mask_index,
-                             mask_targets)  # fmt: skip
+                             mask_targets, thumb_index)  # fmt: skip
         from .cache import CacheSource
 
         source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode,
@@ -189,8 +203,9 @@ class PoseDataset(Dataset):
         """Sample ``key`` = index, or ``(epoch, index)``."""
         epoch, index = key if isinstance(key, tuple) else (self.epoch, key)
         record = self.records[index]
-        seeds = np.random.SeedSequence([self.seed, epoch, index]).spawn(len(_STREAMS))
-        rngs = dict(zip(_STREAMS, (np.random.default_rng(s) for s in seeds), strict=True))
+        entropy = [self.seed, epoch, index]  # the children SeedSequence(entropy).spawn makes
+        rngs = {name: np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(k,)))
+                for k, name in enumerate(_STREAMS)}  # fmt: skip
         R, t = self._R[index], self._t[index]
         opened = self.source.open(record, R, t)
         jitter = draw_jitter(rngs["geometry"], self.data_cfg, self.train)
@@ -217,21 +232,12 @@ class PoseDataset(Dataset):
             sample["theta_rad"] = geoms[1].theta_rad
         return sample
 
-    def _partner(self, rng: np.random.Generator) -> Callable[[], np.ndarray]:
+    def _partner(self, rng: np.random.Generator) -> _Partner:
         """The FPM partner image, decoded only if a view's FPM fires."""
-        pool_size = len(self._extra) or len(self.records)
-        j = int(rng.integers(pool_size))
-        decoded: list[np.ndarray] = []
-
-        def get() -> np.ndarray:
-            if not decoded:
-                if self._extra:
-                    decoded.append(read_gray(self._extra[j], PARTNER_REDUCTION).pixels)
-                else:
-                    decoded.append(self.source.partner(self.records[j]))
-            return decoded[0]
-
-        return get
+        j = int(rng.integers(len(self._extra) or len(self.records)))
+        if self._extra:
+            return _Partner(lambda: read_gray(self._extra[j], PARTNER_REDUCTION).pixels)
+        return _Partner(lambda: self.source.partner(self.records[j]))
 
     def pose_targets(self, crop: Tensor, R_cam_obj: Tensor, t_cam_obj: Tensor) -> dict[str, Tensor]:
         """``U (V, 3)``, ``r6d (V, 6)`` and ``keypoints (V, 11, 2)`` float32 of V views'
@@ -248,34 +254,39 @@ class PoseDataset(Dataset):
     def _targets(self, geoms: list[ViewGeometry], mask) -> list[View]:
         """Label, target and mask tensors of each view (float32); on the device path the
         pose targets are NaN and ``pose`` holds what the device computes them from."""
-        R = torch.stack([g.R_cam_obj for g in geoms])
-        t = torch.stack([g.t_cam_obj for g in geoms])
-        crop = torch.stack([g.crop for g in geoms])
         V = len(geoms)
+        pose = np.stack([np.concatenate((g.crop.numpy(), g.R_cam_obj.numpy().ravel(),
+                                         g.t_cam_obj.numpy())) for g in geoms])  # fmt: skip
+        pose_t = torch.from_numpy(pose)  # (V, 15) float64: crop, R_cam_obj, t_cam_obj
         if self.on_device:
-            pose = torch.cat((crop, R.reshape(V, 9), t), dim=-1)  # (V, 15) float64
-            shapes = {"U": (V, 3), "r6d": (V, 6), "keypoints": (V, 11, 2)}
-            targets = {k: torch.full(shape, math.nan) for k, shape in shapes.items()}
+            targets = self._nan_targets(V)
         else:
-            targets = self.pose_targets(crop, R, t)
-        K, dist = self.camera.K.expand(V, 3, 3), self.camera.dist.expand(V, 5)
-        geometry = {"crop": crop, "K": K, "dist": dist, "R_cam_obj": R, "t_cam_obj": t}
-        fields = {**{k: v.to(torch.float32) for k, v in geometry.items()}, **targets}
+            targets = self.pose_targets(pose_t[:, :3], pose_t[:, 3:12].reshape(V, 3, 3),
+                                        pose_t[:, 12:])  # fmt: skip
+        labels = torch.from_numpy(pose.astype(np.float32))
         out = []
         for i, g in enumerate(geoms):
-            m = self.mask_size
+            view = {"crop": labels[i, :3], "K": self._K32, "dist": self._dist32,
+                    "R_cam_obj": labels[i, 3:12].view(3, 3),
+                    "t_cam_obj": labels[i, 12:]}  # fmt: skip
+            view.update({k: v[i] for k, v in targets.items()})
             if mask is None:
-                mask_t = torch.zeros(1, m, m)
+                view["mask"], view["has_mask"] = self._no_mask, _FALSE
             else:
                 A = g.image_to_input(self.img_size)
-                mask_t = torch.from_numpy(mask_target(mask, A, self.img_size, m))[None]
-            view = {name: f[i] for name, f in fields.items()}
-            view["mask"] = mask_t
-            view["has_mask"] = torch.tensor(mask is not None)
+                target = mask_target(mask, A, self.img_size, self.mask_size)
+                view["mask"], view["has_mask"] = torch.from_numpy(target)[None], _TRUE
             if self.on_device:
-                view["pose"] = pose[i]
+                view["pose"] = pose_t[i]
             out.append(view)
         return out
+
+    def _nan_targets(self, V: int) -> dict[str, Tensor]:
+        """NaN ``U (V, 3)``, ``r6d (V, 6)``, ``keypoints (V, 11, 2)`` (made once per V)."""
+        if V not in self._nan:
+            shapes = {"U": (V, 3), "r6d": (V, 6), "keypoints": (V, 11, 2)}
+            self._nan[V] = {k: torch.full(shape, math.nan) for k, shape in shapes.items()}
+        return self._nan[V]
 
     def device_augment(self) -> DeviceAugment | None:
         """What applies the shipped augmentation to a batch on the device (None when the
@@ -293,7 +304,7 @@ class PoseDataset(Dataset):
         targets: View,
         cfg: AugmentConfig | None,
         rng: np.random.Generator,
-        partner: Callable[[], np.ndarray],
+        partner: _Partner,
     ) -> View:
         if cfg is None:
             image, illum = pixels.astype(np.float32) / np.float32(255.0), neutral_illum_targets()
@@ -312,15 +323,30 @@ class PoseDataset(Dataset):
         normalised = (image[None] - self._mean) / self._std  # (3, S, S)
         return {**targets, "image": torch.from_numpy(normalised), "illum": torch.from_numpy(illum)}
 
-    def _pending(
-        self, pixels: np.ndarray, aug: ViewAugment, partner: Callable[[], np.ndarray]
-    ) -> View:
+    def _pending(self, pixels: np.ndarray, aug: ViewAugment, partner: _Partner) -> View:
         """The uint8 crop and its packed draw (``partner`` decoded only if FPM fires)."""
         view = {k: torch.from_numpy(v) for k, v in pack_view_augment(aug, self._kernel).items()}
         view["image"] = torch.from_numpy(pixels)[None]  # (1, S, S) uint8
         if self._fpm_possible:
-            other = partner_pixels(partner(), pixels.shape) if "fpm" in aug.applied else None
-            view["partner"] = torch.from_numpy(
-                other if other is not None else np.zeros_like(pixels)
-            )
+            fires = "fpm" in aug.applied
+            view["partner"] = partner.resized(pixels.shape) if fires else self._no_partner
         return view
+
+
+class _Partner:
+    """One sample's FPM partner: ``partner()`` the image, decoded on first use;
+    ``resized(shape)`` it resized to a crop (:func:`~paidvit.data.fpm.partner_pixels`),
+    ``(H, W)`` uint8 tensor, once for all the sample's views."""
+
+    def __init__(self, decode: Callable[[], np.ndarray]) -> None:
+        self._decode, self._image, self._resized = decode, None, {}
+
+    def __call__(self) -> np.ndarray:
+        if self._image is None:
+            self._image = self._decode()
+        return self._image
+
+    def resized(self, shape: tuple[int, int]) -> Tensor:
+        if shape not in self._resized:
+            self._resized[shape] = torch.from_numpy(partner_pixels(self(), shape))
+        return self._resized[shape]

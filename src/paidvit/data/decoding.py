@@ -5,7 +5,8 @@ prints libjpeg's warning on stderr; it decodes whatever dimensions a header clai
 400 KB PNG can ask for 4 GB). Every image paidvit reads goes through here instead:
 
 1. :func:`read_header` reads the format and size from the header alone (Pillow's
-   ``Image.open`` parses the header without decoding) and refuses more than
+   ``Image.open`` parses the header without decoding; a JPEG that libjpeg-turbo's own
+   header parser reads is not parsed again) and refuses more than
    :data:`~paidvit.constants.MAX_IMAGE_PIXELS` pixels before any pixel is decoded;
 2. a JPEG is decoded by libjpeg-turbo through ``simplejpeg`` with ``strict=True``: every
    libjpeg warning ("Premature end of JPEG file", "Corrupt JPEG data: ...") is an error.
@@ -122,10 +123,23 @@ def _read(path: Path) -> tuple[bytes, ImageHeader]:
         raise UserError(f"{path}: file missing") from None
     except OSError as exc:
         raise UserError(f"{path}: unreadable image ({exc.strerror or exc})") from None
-    header = read_header(path, data)
+    header = _jpeg_header(data) or read_header(path, data)
     if header.format == "PNG" and (problem := png_problem(data)) is not None:
         raise UserError(f"{path}: corrupt PNG ({problem})")
     return data, header
+
+
+def _jpeg_header(data: bytes) -> ImageHeader | None:
+    """A JPEG's header from libjpeg-turbo's parser (a tenth of Pillow's time), or None
+    (not a JPEG, a header libjpeg refuses, or more than ``MAX_IMAGE_PIXELS``: Pillow's
+    :func:`read_header` then reads or refuses it with its message)."""
+    if not data.startswith(b"\xff\xd8\xff"):
+        return None
+    try:
+        h, w = simplejpeg.decode_jpeg_header(data)[:2]
+    except ValueError:
+        return None
+    return ImageHeader("JPEG", (w, h)) if 0 < w * h <= MAX_IMAGE_PIXELS else None
 
 
 def _cv2_decode(data: bytes, flags: int, header: ImageHeader, path: Path) -> np.ndarray:

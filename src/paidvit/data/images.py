@@ -27,6 +27,8 @@ REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
 """Decoding scale denominators of libjpeg's DCT scaling (JPEG; other formats are resized)."""
 MASK_THRESHOLD = 128
 """Mask pixels ≥ this are foreground (docs/conventions.md §3)."""
+_REDUCED = {r: resize_affine(torch.tensor(1.0 / r, dtype=torch.float64)) for r in REDUCTIONS}
+"""The pixel map of each decoding reduction (shared, never written)."""
 
 
 @dataclass(frozen=True)
@@ -58,9 +60,7 @@ def reduction_for(min_crop_side_px: float, out_size: int) -> int:
 def read_gray(path: Path, reduction: int = 1) -> ImageSource:
     """Decode a grayscale image at ``1/reduction`` scale, strictly
     (:func:`~paidvit.data.decoding.decode_gray`); :class:`UserError` if unreadable."""
-    pixels = decode_gray(path, reduction)
-    scale = torch.tensor(1.0 / reduction, dtype=torch.float64)
-    return ImageSource(pixels, resize_affine(scale))
+    return ImageSource(decode_gray(path, reduction), _REDUCED[reduction])
 
 
 def read_mask(path: Path) -> np.ndarray:

@@ -100,7 +100,8 @@ def encode_mask(mask: np.ndarray) -> tuple[tuple[int, int, int, int], np.ndarray
     return bbox, hull.astype(np.int32), runs.astype(np.uint32)
 
 
-def _stamp(path: Path) -> tuple[int, int]:
+def file_stamp(path: Path) -> tuple[int, int]:
+    """``(size, mtime_ns)`` of an indexed source file (a change makes its entry stale)."""
     st = path.stat()
     return st.st_size, st.st_mtime_ns
 
@@ -115,7 +116,7 @@ class MaskIndex:
         if meta.get("version") != INDEX_VERSION:
             raise ValueError(f"{self.folder}: mask index version {meta.get('version')}")
         for name in _ARRAYS:
-            if _file_id(self.folder / f"{name}.npy") != tuple(meta["arrays"][name]):
+            if file_id(self.folder / f"{name}.npy") != tuple(meta["arrays"][name]):
                 raise ValueError(f"{name}.npy is not the one index.json was written with")
         self.files: list[str] = meta["files"]
         self.stamps = list(zip(meta["size"], meta["mtime_ns"], strict=True))
@@ -127,7 +128,8 @@ class MaskIndex:
 
     def _array(self, name: str) -> np.ndarray:
         if name not in self._arrays:
-            self._arrays[name] = np.load(self.folder / f"{name}.npy", mmap_mode="r")
+            mapped = np.load(self.folder / f"{name}.npy", mmap_mode="r")
+            self._arrays[name] = mapped.view(np.ndarray)  # slices without memmap's overhead
         return self._arrays[name]
 
     def entry(self, mask_path: Path) -> MaskEntry | None:
@@ -147,29 +149,30 @@ class MaskIndex:
             if r.mask_path is None:
                 continue
             row = self._row.get(r.mask_path.name)
-            if row is None or tuple(self.stamps[row]) != _stamp(r.mask_path):
+            if row is None or tuple(self.stamps[row]) != file_stamp(r.mask_path):
                 out.append(r)
         return out
 
 
-def index_folder_in_root(root: SpeedPlusRoot, split: str) -> Path:
-    """``ROOT/<domain>/<label stem>.mask-index`` (what ``data check --write-index`` writes)."""
+def index_folder_in_root(root: SpeedPlusRoot, split: str, suffix: str = INDEX_SUFFIX) -> Path:
+    """``ROOT/<domain>/<label stem><suffix>`` (what ``data check --write-index`` writes)."""
     label = root.label_file(split)
-    return label.with_name(label.stem + INDEX_SUFFIX)
+    return label.with_name(label.stem + suffix)
 
 
-def index_folder_in_cache(root: SpeedPlusRoot, split: str) -> Path:
-    """The index folder of a split in the user cache (keyed by the root's absolute path)."""
+def index_folder_in_cache(root: SpeedPlusRoot, split: str, suffix: str = INDEX_SUFFIX) -> Path:
+    """The index folder of a split in the user cache (keyed by the root's absolute path):
+    ``$XDG_CACHE_HOME/paidvit/<suffix without its dot>/<hash>/<split><suffix>``."""
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     key = hashlib.sha256(str(root.root.resolve()).encode()).hexdigest()[:16]
-    name = canonical_split(split).replace("/", "_") + INDEX_SUFFIX
-    return base / "paidvit" / "mask-index" / key / name
+    name = canonical_split(split).replace("/", "_") + suffix
+    return base / "paidvit" / suffix.lstrip(".") / key / name
 
 
 def _encode_one(record: SampleRecord) -> tuple[str, tuple[int, int], tuple] | str:
     """The index entry of a record's mask, or the one-line error of a damaged mask."""
     try:
-        stamp = _stamp(record.mask_path)
+        stamp = file_stamp(record.mask_path)
         return record.mask_path.name, stamp, encode_mask(read_mask(record.mask_path))
     except (UserError, OSError) as exc:
         return str(exc)
@@ -215,7 +218,7 @@ def write_mask_index(
     return folder
 
 
-def _file_id(path: Path) -> tuple[int, int, int]:
+def file_id(path: Path) -> tuple[int, int, int]:
     """``(size, mtime_ns, inode)``: every atomic rewrite is a new inode, even within one
     tick of the file system's clock (same size and modification time)."""
     st = path.stat()
@@ -223,10 +226,10 @@ def _file_id(path: Path) -> tuple[int, int, int]:
 
 
 def _save_array(path: Path, array: np.ndarray) -> tuple[int, int, int]:
-    """Write one ``.npy`` atomically; its :func:`_file_id` as written."""
+    """Write one ``.npy`` atomically; its :func:`file_id` as written."""
     with atomic_output(path) as f:
         np.lib.format.write_array(f, array)
-    return _file_id(path)
+    return file_id(path)
 
 
 def open_mask_indexes(root: SpeedPlusRoot, split: str) -> list[MaskIndex]:

@@ -84,12 +84,19 @@ Box = tuple[float, float, float, float]
 """``(x1, y1, x2, y2)`` of the target in crop-input pixels."""
 
 
+def _target(name: str, value: float) -> float:
+    return min(max(_TO_TARGET[name](value), 0.0), 1.0)
+
+
+_NEUTRAL = np.array([_target(n, IDENTITY_PARAM[n]) for n in ILLUM_TARGET_NAMES], np.float32)
+_TARGET_INDEX = {name: i for i, name in enumerate(ILLUM_TARGET_NAMES)}
+
+
 def illum_targets(params: dict[str, float]) -> np.ndarray:
     """Applied parameters (name → value; absent = did not fire) → targets ``(K,)`` float32."""
-    out = np.empty(len(ILLUM_TARGET_NAMES), dtype=np.float32)
-    for i, name in enumerate(ILLUM_TARGET_NAMES):
-        value = params.get(name, IDENTITY_PARAM[name])
-        out[i] = min(max(_TO_TARGET[name](value), 0.0), 1.0)
+    out = _NEUTRAL.copy()
+    for name, value in params.items():
+        out[_TARGET_INDEX[name]] = _target(name, value)
     return out
 
 
@@ -194,24 +201,36 @@ def draw_photometric(
     cfg: AugmentConfig, rng: np.random.Generator, box: Box, shape: tuple[int, int]
 ) -> ViewAugment:
     """Draw the photometric transforms of one view (no FPM; see :func:`draw_view_augment`)."""
-    uniform = rng.random((len(ORDER), 2))  # (coin, strength fraction) per transform
-    seeds = rng.integers(2**63, size=len(ORDER))
-    applied: dict[str, float] = {}
+    uniform = rng.random(2 * len(ORDER)).tolist()  # (coin, strength fraction) per transform
+    return _draw_photometric(cfg, uniform, rng, box, shape, {})
+
+
+def _draw_photometric(
+    cfg: AugmentConfig,
+    uniform: list[float],
+    rng: np.random.Generator,
+    box: Box,
+    shape: tuple[int, int],
+    applied: dict[str, float],
+) -> ViewAugment:
+    """The transforms of ``uniform`` (coin, fraction per transform of :data:`ORDER`) added
+    to ``applied``, with the seeds of their sub-generators drawn from ``rng``."""
+    seeds = rng.integers(2**63, size=len(ORDER)).tolist()
     extras: dict[str, object] = {"noise_seeds": {}}
-    for name, (coin, fraction), seed in zip(ORDER, uniform, seeds.tolist(), strict=True):
-        fire, value = _strength(name, getattr(cfg, name), coin, fraction)
-        if not (cfg.enabled and fire) or value == IDENTITY_PARAM[name]:
-            continue
-        if name == "motion_blur" and value < 3:
+    if not cfg.enabled:
+        return ViewAugment(applied, noise_seeds={})
+    for k, (name, seed) in enumerate(zip(ORDER, seeds, strict=True)):
+        fire, value = _strength(name, getattr(cfg, name), uniform[2 * k], uniform[2 * k + 1])
+        if not fire or value == IDENTITY_PARAM[name] or (name == "motion_blur" and value < 3):
             continue
         applied[name] = value
-        sub = np.random.default_rng(seed)
         if name == "flare":
-            extras["flare"] = _flare_place(sub, box)
+            extras["flare"] = _flare_place(np.random.default_rng(seed), box)
         elif name == "erase":
-            extras["erase"] = _erase_place(sub, value, box, shape)
+            extras["erase"] = _erase_place(np.random.default_rng(seed), value, box, shape)
         elif name == "motion_blur":
-            extras["motion_kernel"] = motion_kernel(int(value), sub.uniform(0.0, math.pi))
+            angle = np.random.default_rng(seed).uniform(0.0, math.pi)
+            extras["motion_kernel"] = motion_kernel(int(value), angle)
         elif name in ("gauss_noise", "iso_noise"):
             extras["noise_seeds"][name] = seed  # type: ignore[index]
     return ViewAugment(applied, **extras)  # type: ignore[arg-type]
@@ -238,12 +257,10 @@ def draw_view_augment(
         shape: ``(H, W)`` of the crop.
         fpm_possible: False when there is no FPM partner image.
     """
-    fire = rng.uniform() < cfg.fpm.p
-    lam = float(rng.uniform(0.0, cfg.fpm.lambda_max))
-    aug = draw_photometric(cfg, rng, box, shape)
-    if cfg.enabled and fire and lam > 0.0 and fpm_possible:
-        return replace(aug, applied={"fpm": lam, **aug.applied})
-    return aug
+    uniform = rng.random(2 + 2 * len(ORDER)).tolist()  # one call: the FPM coin, λ, the rest
+    fire, lam = uniform[0] < cfg.fpm.p, 0.0 + cfg.fpm.lambda_max * uniform[1]  # = uniform(0, max)
+    fpm = cfg.enabled and fire and lam > 0.0 and fpm_possible
+    return _draw_photometric(cfg, uniform[2:], rng, box, shape, {"fpm": lam} if fpm else {})
 
 
 # --- applying (numpy/OpenCV): (image (H, W) float32 in [0, 1], strength, draw) → image ---

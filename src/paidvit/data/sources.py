@@ -4,8 +4,10 @@ A source opens one record and gives the target outline, the mask (as an
 :class:`~paidvit.data.images.ImageSource`, only when mask targets are wanted) and, once
 the views' crops are known, the image to warp each view from. The raw source decodes the
 JPEG once per sample at the largest reduction that every view's crop allows
-(``data.reduced_decode``), and takes the mask's outline and pixels from the split's
-:class:`~paidvit.data.mask_index.MaskIndex` when it has the mask (else from the PNG).
+(``data.reduced_decode``), takes the mask's outline and pixels from the split's
+:class:`~paidvit.data.mask_index.MaskIndex` when it has the mask (else from the PNG) and
+an FPM partner from the split's :class:`~paidvit.data.thumb_index.ThumbIndex` when it
+has the image (else from a 1/8 decode of the JPEG: the same pixels).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .fpm import PARTNER_REDUCTION
 from .images import ImageSource, mask_outline, read_gray, read_mask, reduction_for
 from .mask_index import MaskIndex
 from .speedplus import Camera, SampleRecord
+from .thumb_index import ThumbIndex
 from .views import Outline, ViewGeometry, keypoint_outline, mask_outline_points
 
 logger = logging.getLogger(__name__)
@@ -96,6 +99,7 @@ class RawSource:
             convex hull); False takes the bounding rectangle's corners (cheaper).
         mask_index: where to read masks without decoding them (None: decode the PNGs).
         mask_targets: give the mask (for mask targets); False reads only the outline.
+        thumb_index: where to read FPM partners without decoding them (None: decode).
     """
 
     def __init__(
@@ -105,8 +109,10 @@ class RawSource:
         rotated_views: bool = True,
         mask_index: MaskIndex | None = None,
         mask_targets: bool = True,
+        thumb_index: ThumbIndex | None = None,
     ) -> None:
         self.camera = camera
+        self.thumb_index = thumb_index
         self.reduced_decode = reduced_decode
         self.rotated_views = rotated_views
         self.mask_index, self.mask_targets = mask_index, mask_targets
@@ -142,5 +148,9 @@ class RawSource:
             return read_gray(record.image_path, r)
 
     def partner(self, record: SampleRecord) -> np.ndarray:
+        if self.thumb_index is not None:
+            thumb = self.thumb_index.thumb(record.image_path)
+            if thumb is not None:
+                return thumb
         with _damaged_file_hint(record):
             return read_gray(record.image_path, PARTNER_REDUCTION).pixels

@@ -40,8 +40,6 @@ from ..geometry import (
     crop_to_input_affine,
     crop_to_input_affine_np,
     project_points,
-    se2_image_affine,
-    se2_rotate_pose,
 )
 from .speedplus import Camera
 
@@ -92,21 +90,29 @@ class ViewGeometry:
     theta_rad: float = 0.0
     _memo: dict = field(default_factory=dict, compare=False, repr=False)
 
+    def _crop_to_input(self, out_size: int) -> np.ndarray:
+        key = ("crop_to_input", out_size)
+        if key not in self._memo:
+            self._memo[key] = crop_to_input_affine_np(self.crop.numpy(), out_size)
+        return self._memo[key]
+
     def image_to_input(self, out_size: int) -> Tensor:
         """``(2, 3)`` affine from full-image pixels to this view's input pixels."""
         key = ("image_to_input", out_size)
         if key not in self._memo:
-            A = crop_to_input_affine_np(self.crop.numpy(), out_size)
-            self._memo[key] = torch.from_numpy(compose_affine_np(A, self.image_to_view.numpy()))
+            A = self._crop_to_input(out_size)
+            if self.image_to_view is not _IDENTITY:  # (composing with it changes nothing)
+                A = compose_affine_np(A, self.image_to_view.numpy())
+            self._memo[key] = torch.from_numpy(A)
         return self._memo[key]
 
     def box_in_input(self, out_size: int) -> tuple[float, float, float, float]:
         """The target box ``(x1, y1, x2, y2)`` in this view's input pixels."""
         key = ("box_in_input", out_size)
         if key not in self._memo:
-            A = crop_to_input_affine_np(self.crop.numpy(), out_size)  # a scale and a shift
-            corners = self.box.numpy().reshape(2, 2) * A[0, 0] + A[:, 2]
-            self._memo[key] = tuple(corners.ravel().tolist())
+            (k, _, bx), (_, _, by) = self._crop_to_input(out_size).tolist()  # scale, shift
+            x1, y1, x2, y2 = self.box.tolist()
+            self._memo[key] = (x1 * k + bx, y1 * k + by, x2 * k + bx, y2 * k + by)
         return self._memo[key]
 
 
@@ -192,15 +198,36 @@ def view_geometry(
     w, h = camera.image_size
     centre = np.array([(w - 1) / 2, (h - 1) / 2])
     if not rotated:
-        box = outline_box(outline, _IDENTITY, 0.0)
-        limits = np.array([w - 0.5, h - 0.5, w - 0.5, h - 0.5])
-        box = torch.from_numpy(np.clip(box.numpy(), -0.5, limits))  # box_from_points' clip
+        pts = outline.points.numpy()
+        x1, y1 = (pts.min(0) - outline.half_pixel).tolist()
+        x2, y2 = (pts.max(0) + outline.half_pixel).tolist()
+        limits = (w - 0.5, h - 0.5, w - 0.5, h - 0.5)  # box_from_points' clip
+        clipped = [min(max(v, -0.5), lim) for v, lim in zip((x1, y1, x2, y2), limits, strict=True)]
+        box = torch.tensor(clipped, dtype=torch.float64)
         crop = _crop(box, jitter, centre, float(max(w, h)))
         return ViewGeometry(crop, _IDENTITY, R_cam_obj, t_cam_obj, box, 0.0)
-    theta = torch.tensor(jitter.theta_rad, dtype=torch.float64)
-    A = se2_image_affine(camera.K, theta)
-    R, t = se2_rotate_pose(R_cam_obj, t_cam_obj, theta)
+    A_np, R, t = _se2_np(camera.K.numpy(), R_cam_obj.numpy(), t_cam_obj.numpy(), jitter.theta_rad)
+    A = torch.from_numpy(A_np)
     box = outline_box(outline, A, jitter.theta_rad)
-    A_np = A.numpy()
     crop = _crop(box, jitter, A_np[:, :2] @ centre + A_np[:, 2], float(max(w, h)))
-    return ViewGeometry(crop, A, R, t, box, jitter.theta_rad)
+    return ViewGeometry(crop, A, torch.from_numpy(R), torch.from_numpy(t), box, jitter.theta_rad)
+
+
+def _se2_np(
+    K: np.ndarray, R_cam_obj: np.ndarray, t_cam_obj: np.ndarray, theta_rad: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`~paidvit.geometry.se2_image_affine` ``(2, 3)`` and
+    :func:`~paidvit.geometry.se2_rotate_pose` ``(3, 3), (3,)`` of one view in numpy
+    float64 (the same products; a dozen float64 torch operations of a few µs each
+    otherwise)."""
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    key = K.tobytes()
+    if key not in _K_INVERSE:
+        _K_INVERSE[key] = np.linalg.inv(K)
+    A = (K @ Rz @ _K_INVERSE[key])[:2]
+    return A, Rz @ R_cam_obj, Rz @ t_cam_obj
+
+
+_K_INVERSE: dict[bytes, np.ndarray] = {}
+"""``K⁻¹`` of each camera seen (one, in practice)."""

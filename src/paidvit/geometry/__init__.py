@@ -24,6 +24,7 @@ from .crops import (
     crop_to_input_affine_np,
     invert_affine,
     invert_affine_np,
+    invert_linear_np,
     resize_affine,
 )
 from .labels import pose_to_speedplus_label, speedplus_label_to_pose
@@ -72,6 +73,7 @@ __all__ = [
     "geodesic_angle",
     "invert_affine",
     "invert_affine_np",
+    "invert_linear_np",
     "normalized_to_pixels",
     "pixels_to_normalized",
     "pose_to_speedplus_label",

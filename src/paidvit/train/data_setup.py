@@ -10,7 +10,9 @@ mask head (``loss.mask > 0``) refuses a training split without masks
 sunlamp when they are there).
 
 Masks come from each split's mask index (``data.mask_index``; rank 0 builds it when
-missing or stale, :func:`paidvit.data.mask_index.ensure_mask_index`); only the training
+missing or stale, :func:`paidvit.data.mask_index.ensure_mask_index`), FPM partners from
+the training split's thumbnail index (``data.thumb_index``, likewise,
+:func:`paidvit.data.thumb_index.ensure_thumb_index`); only the training
 set of a stage with a mask head builds mask targets. ``data.augment_device`` decides
 where the training views are augmented (:func:`augment_on_device`).
 """
@@ -41,6 +43,7 @@ from ..data import (
 from ..data.gpu_augment import DeviceAugment
 from ..data.mask_index import MaskIndex, ensure_mask_index
 from ..data.speedplus import canonical_split
+from ..data.thumb_index import ThumbIndex, ensure_thumb_index
 from ..errors import UserError
 from ..models import backbone_mean_std
 from .distributed import DistEnv, broadcast_object
@@ -163,11 +166,22 @@ def _mask_indexes(
     return {s: None if index is None else str(index.folder) for s, index in indexes.items()}
 
 
+def _thumb_index(cfg: Config, root: SpeedPlusRoot, split: str, records: list[SampleRecord]):
+    """Folder of an up-to-date thumbnail index of the training split, on rank 0 (None: the
+    FPM partners are decoded, or come from elsewhere: a crop cache, ``fpm.extra_dir``)."""
+    fpm = cfg.augment.fpm
+    fires = cfg.augment.enabled and fpm.p > 0 and fpm.lambda_max > 0 and not fpm.extra_dir
+    if not (cfg.data.thumb_index and fires) or cfg.data.cache is not None:
+        return None
+    index = ensure_thumb_index(root, split, records, max(1, cfg.data.num_workers))
+    return None if index is None else str(index.folder)
+
+
 def _checked_records(
     cfg: Config, env: DistEnv, run_dir: Path, skip_bad: bool
-) -> tuple[SpeedPlusRoot, dict[str, list[SampleRecord]], dict[str, str | None]]:
+) -> tuple[SpeedPlusRoot, dict[str, list[SampleRecord]], dict[str, str | None], str | None]:
     """Records of the training and validation splits, checked on rank 0, on every rank,
-    with the folders of their mask indexes."""
+    with the folders of their mask indexes and of the training split's thumbnail index."""
     result: tuple[str, object] = ("ok", None)
     if env.is_main:
         try:
@@ -176,14 +190,15 @@ def _checked_records(
             records = {s: prepare_records(root, s, skip_bad=skip_bad) for s in splits}
             require_masks(cfg, root, splits[0], records[splits[0]])
             _write_skipped(root, records, run_dir)
-            result = ("ok", (records, _mask_indexes(cfg, root, records)))
+            thumbs = _thumb_index(cfg, root, splits[0], records[splits[0]])
+            result = ("ok", (records, _mask_indexes(cfg, root, records), thumbs))
         except UserError as exc:
             result = ("error", str(exc))
     status, payload = broadcast_object(env, result)
     if status == "error":
         raise UserError(payload)
-    records, indexes = payload  # type: ignore[misc]
-    return open_speedplus(cfg.data.root), records, indexes
+    records, indexes, thumbs = payload  # type: ignore[misc]
+    return open_speedplus(cfg.data.root), records, indexes, thumbs
 
 
 def _dataset(
@@ -194,6 +209,7 @@ def _dataset(
     index: str | None,
     train: bool,
     on_device: bool = False,
+    thumbs: str | None = None,
 ) -> PoseDataset:
     mean, std = backbone_mean_std(cfg.model.backbone)
     return PoseDataset(
@@ -201,6 +217,7 @@ def _dataset(
         img_size=cfg.model.backbone.img_size, patch_size=patch_size, mean=mean, std=std,
         train=train, seed=cfg.train.seed, rotation_target=cfg.model.rotation_target,
         depth_ref_m=cfg.model.depth_ref_m, mask_index=None if index is None else MaskIndex(index),
+        thumb_index=None if thumbs is None else ThumbIndex(thumbs),
         mask_targets=train and cfg.loss.mask > 0, augment_on_device=on_device,
     )  # fmt: skip
 
@@ -213,12 +230,12 @@ def build_train_data(
     Raises :class:`UserError` (one line, on every rank) for a missing or broken dataset
     unless ``skip_bad``, and when the training split has less than one global batch.
     """
-    root, records, indexes = _checked_records(cfg, env, run_dir, skip_bad)
+    root, records, indexes, thumbs = _checked_records(cfg, env, run_dir, skip_bad)
     train_split = canonical_split(cfg.data.train_split)
     tc, workers = cfg.train, cfg.data.num_workers
     on_device = augment_on_device(cfg.data.augment_device, env.device)
     train_set = _dataset(cfg, root, records.pop(train_split), patch_size, indexes[train_split],
-                         train=True, on_device=on_device)  # fmt: skip
+                         train=True, on_device=on_device, thumbs=thumbs)  # fmt: skip
     steps = batches_per_epoch(len(train_set), env.world_size, tc.batch_size)
     if steps == 0:
         raise UserError(
