@@ -16,9 +16,11 @@ torch thread, for
   mask targets), ViT-B/16 input (224 px, mask 56), reduced-scale JPEG decoding on;
 * **before**: the worker decodes the PNG mask, builds mask targets in every stage and
   applies the photometric augmentation and FPM itself (``data.augment_device: cpu``,
-  ``data.mask_index: false``); **after**: the mask's box and pixels come from the split's
-  mask index, mask targets only where the stage has a mask head, and the worker ships
-  the drawn augmentation for the device (``augment_device`` on a GPU);
+  ``data.mask_index: false``, ``data.thumb_index: false``); **after**: the mask's box and
+  pixels come from the split's mask index and the FPM partner from its thumbnail index
+  (raw JPEGs; both written beside the labels once), mask targets only where the stage
+  has a mask head, and the worker ships the drawn augmentation for the device
+  (``augment_device`` on a GPU);
 * raw JPEGs and the crop cache (``paidvit data cache``, S = 512, region 2.5).
 
 It also times the batched torch augmentation (``DeviceAugment``) on this CPU, one
