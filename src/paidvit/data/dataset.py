@@ -76,8 +76,20 @@ Sample = dict[str, object]
 
 _IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 _TRUE, _FALSE = torch.tensor(True), torch.tensor(False)
+_NAN_TARGETS = [
+    {"U": torch.full((3,), math.nan), "r6d": torch.full((6,), math.nan),
+     "keypoints": torch.full((11, 2), math.nan)} for _ in range(2)
+]  # fmt: skip
+"""The pose targets of the device path's views until the device computes them (shared)."""
 _STREAMS = ("geometry", "partner", "plain", "weak", "rotated")
 """The independent random streams of one sample, spawned from (seed, epoch, index)."""
+
+
+def _stream(entropy: tuple[int, int, int], name: str) -> np.random.Generator:
+    """Stream ``name`` of a sample: child k of ``SeedSequence(entropy)`` (what its
+    ``spawn`` makes), created only when used (an unused stream changes no other)."""
+    k = _STREAMS.index(name)
+    return np.random.default_rng(np.random.SeedSequence(list(entropy), spawn_key=(k,)))
 
 
 def _extra_images(folder: str) -> list[Path]:
@@ -160,7 +172,6 @@ class PoseDataset(Dataset):
         self._K32, self._dist32 = camera.K.to(torch.float32), camera.dist.to(torch.float32)
         self._no_mask = torch.zeros(1, self.mask_size, self.mask_size)
         self._no_partner = torch.zeros(img_size, img_size, dtype=torch.uint8)
-        self._nan: dict[int, dict[str, Tensor]] = {}
         cache = cache if cache is not None else data_cfg.cache
         self.source: SampleSource = self._open_source(cache, mask_index, thumb_index, mask_targets)
 
@@ -203,12 +214,10 @@ class PoseDataset(Dataset):
         """Sample ``key`` = index, or ``(epoch, index)``."""
         epoch, index = key if isinstance(key, tuple) else (self.epoch, key)
         record = self.records[index]
-        entropy = [self.seed, epoch, index]  # the children SeedSequence(entropy).spawn makes
-        rngs = {name: np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(k,)))
-                for k, name in enumerate(_STREAMS)}  # fmt: skip
+        entropy = (self.seed, epoch, index)
         R, t = self._R[index], self._t[index]
         opened = self.source.open(record, R, t)
-        jitter = draw_jitter(rngs["geometry"], self.data_cfg, self.train)
+        jitter = draw_jitter(_stream(entropy, "geometry"), self.data_cfg, self.train)
         geoms = [view_geometry(R, t, opened.outline, jitter, self.camera, rotated=False)]
         if self.rotated:
             geoms.append(view_geometry(R, t, opened.outline, jitter, self.camera, rotated=True))
@@ -216,19 +225,19 @@ class PoseDataset(Dataset):
         pixels = [warp(src, g.image_to_input(self.img_size), self.img_size)
                   for src, g in zip(sources, geoms, strict=True)]  # fmt: skip
         targets = self._targets(geoms, opened.mask)
-        partner = self._partner(rngs["partner"])
         full_cfg, weak_cfg = self._view_cfgs()
+        partner = self._partner(_stream(entropy, "partner")) if self._fpm_possible else None
         sample: Sample = {"index": index, "filename": record.filename, "weak": None,
                           "rotated": None, "theta_rad": None}  # fmt: skip
         sample["plain"] = self._view(
-            pixels[0], geoms[0], targets[0], full_cfg, rngs["plain"], partner
+            pixels[0], geoms[0], targets[0], full_cfg, _stream(entropy, "plain"), partner
         )
         if self.paired:
             sample["weak"] = self._view(pixels[0], geoms[0], targets[0], weak_cfg,
-                                        rngs["weak"], partner)  # fmt: skip
+                                        _stream(entropy, "weak"), partner)  # fmt: skip
         if self.rotated:
             sample["rotated"] = self._view(pixels[1], geoms[1], targets[1], full_cfg,
-                                           rngs["rotated"], partner)  # fmt: skip
+                                           _stream(entropy, "rotated"), partner)  # fmt: skip
             sample["theta_rad"] = geoms[1].theta_rad
         return sample
 
@@ -257,36 +266,28 @@ class PoseDataset(Dataset):
         V = len(geoms)
         pose = np.stack([np.concatenate((g.crop.numpy(), g.R_cam_obj.numpy().ravel(),
                                          g.t_cam_obj.numpy())) for g in geoms])  # fmt: skip
-        pose_t = torch.from_numpy(pose)  # (V, 15) float64: crop, R_cam_obj, t_cam_obj
         if self.on_device:
-            targets = self._nan_targets(V)
+            per_view = _NAN_TARGETS
         else:
-            targets = self.pose_targets(pose_t[:, :3], pose_t[:, 3:12].reshape(V, 3, 3),
-                                        pose_t[:, 12:])  # fmt: skip
-        labels = torch.from_numpy(pose.astype(np.float32))
+            p = torch.from_numpy(pose)  # (V, 15) float64: crop, R_cam_obj, t_cam_obj
+            targets = self.pose_targets(p[:, :3], p[:, 3:12].reshape(V, 3, 3), p[:, 12:])
+            per_view = [{k: v[i] for k, v in targets.items()} for i in range(V)]
+        labels = pose.astype(np.float32)
         out = []
         for i, g in enumerate(geoms):
-            view = {"crop": labels[i, :3], "K": self._K32, "dist": self._dist32,
-                    "R_cam_obj": labels[i, 3:12].view(3, 3),
-                    "t_cam_obj": labels[i, 12:]}  # fmt: skip
-            view.update({k: v[i] for k, v in targets.items()})
+            view = {"crop": torch.from_numpy(labels[i, :3]), "K": self._K32,
+                    "dist": self._dist32, "R_cam_obj": torch.from_numpy(labels[i, 3:12]).view(3, 3),
+                    "t_cam_obj": torch.from_numpy(labels[i, 12:]), **per_view[i]}  # fmt: skip
             if mask is None:
                 view["mask"], view["has_mask"] = self._no_mask, _FALSE
             else:
                 A = g.image_to_input(self.img_size)
                 target = mask_target(mask, A, self.img_size, self.mask_size)
-                view["mask"], view["has_mask"] = torch.from_numpy(target)[None], _TRUE
+                view["mask"], view["has_mask"] = torch.from_numpy(target[None]), _TRUE
             if self.on_device:
-                view["pose"] = pose_t[i]
+                view["pose"] = torch.from_numpy(pose[i])
             out.append(view)
         return out
-
-    def _nan_targets(self, V: int) -> dict[str, Tensor]:
-        """NaN ``U (V, 3)``, ``r6d (V, 6)``, ``keypoints (V, 11, 2)`` (made once per V)."""
-        if V not in self._nan:
-            shapes = {"U": (V, 3), "r6d": (V, 6), "keypoints": (V, 11, 2)}
-            self._nan[V] = {k: torch.full(shape, math.nan) for k, shape in shapes.items()}
-        return self._nan[V]
 
     def device_augment(self) -> DeviceAugment | None:
         """What applies the shipped augmentation to a batch on the device (None when the
@@ -304,7 +305,7 @@ class PoseDataset(Dataset):
         targets: View,
         cfg: AugmentConfig | None,
         rng: np.random.Generator,
-        partner: _Partner,
+        partner: _Partner | None,
     ) -> View:
         if cfg is None:
             image, illum = pixels.astype(np.float32) / np.float32(255.0), neutral_illum_targets()
@@ -323,7 +324,7 @@ class PoseDataset(Dataset):
         normalised = (image[None] - self._mean) / self._std  # (3, S, S)
         return {**targets, "image": torch.from_numpy(normalised), "illum": torch.from_numpy(illum)}
 
-    def _pending(self, pixels: np.ndarray, aug: ViewAugment, partner: _Partner) -> View:
+    def _pending(self, pixels: np.ndarray, aug: ViewAugment, partner: _Partner | None) -> View:
         """The uint8 crop and its packed draw (``partner`` decoded only if FPM fires)."""
         view = {k: torch.from_numpy(v) for k, v in pack_view_augment(aug, self._kernel).items()}
         view["image"] = torch.from_numpy(pixels)[None]  # (1, S, S) uint8
