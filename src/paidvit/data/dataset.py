@@ -66,6 +66,7 @@ from .photometric import (
 )
 from .sources import RawSource, SampleSource
 from .speedplus import Camera, SampleRecord
+from .streams import SampleStreams
 from .thumb_index import ThumbIndex
 from .views import KEYPOINTS_M, ViewGeometry, draw_jitter, points_in_input, view_geometry
 
@@ -85,11 +86,10 @@ _STREAMS = ("geometry", "partner", "plain", "weak", "rotated")
 """The independent random streams of one sample, spawned from (seed, epoch, index)."""
 
 
-def _stream(entropy: tuple[int, int, int], name: str) -> np.random.Generator:
-    """Stream ``name`` of a sample: child k of ``SeedSequence(entropy)`` (what its
-    ``spawn`` makes), created only when used (an unused stream changes no other)."""
-    k = _STREAMS.index(name)
-    return np.random.default_rng(np.random.SeedSequence(list(entropy), spawn_key=(k,)))
+def _stream(streams: SampleStreams, name: str) -> np.random.Generator:
+    """Stream ``name`` of a sample (child k of its ``SeedSequence``), made only when used:
+    an unused stream changes no other."""
+    return streams(_STREAMS.index(name))
 
 
 def _extra_images(folder: str) -> list[Path]:
@@ -214,10 +214,10 @@ class PoseDataset(Dataset):
         """Sample ``key`` = index, or ``(epoch, index)``."""
         epoch, index = key if isinstance(key, tuple) else (self.epoch, key)
         record = self.records[index]
-        entropy = (self.seed, epoch, index)
+        streams = SampleStreams((self.seed, epoch, index))
         R, t = self._R[index], self._t[index]
         opened = self.source.open(record, R, t)
-        jitter = draw_jitter(_stream(entropy, "geometry"), self.data_cfg, self.train)
+        jitter = draw_jitter(_stream(streams, "geometry"), self.data_cfg, self.train)
         geoms = [view_geometry(R, t, opened.outline, jitter, self.camera, rotated=False)]
         if self.rotated:
             geoms.append(view_geometry(R, t, opened.outline, jitter, self.camera, rotated=True))
@@ -226,18 +226,18 @@ class PoseDataset(Dataset):
                   for src, g in zip(sources, geoms, strict=True)]  # fmt: skip
         targets = self._targets(geoms, opened.mask)
         full_cfg, weak_cfg = self._view_cfgs()
-        partner = self._partner(_stream(entropy, "partner")) if self._fpm_possible else None
+        partner = self._partner(_stream(streams, "partner")) if self._fpm_possible else None
         sample: Sample = {"index": index, "filename": record.filename, "weak": None,
                           "rotated": None, "theta_rad": None}  # fmt: skip
         sample["plain"] = self._view(
-            pixels[0], geoms[0], targets[0], full_cfg, _stream(entropy, "plain"), partner
+            pixels[0], geoms[0], targets[0], full_cfg, _stream(streams, "plain"), partner
         )
         if self.paired:
             sample["weak"] = self._view(pixels[0], geoms[0], targets[0], weak_cfg,
-                                        _stream(entropy, "weak"), partner)  # fmt: skip
+                                        _stream(streams, "weak"), partner)  # fmt: skip
         if self.rotated:
             sample["rotated"] = self._view(pixels[1], geoms[1], targets[1], full_cfg,
-                                           _stream(entropy, "rotated"), partner)  # fmt: skip
+                                           _stream(streams, "rotated"), partner)  # fmt: skip
             sample["theta_rad"] = geoms[1].theta_rad
         return sample
 
