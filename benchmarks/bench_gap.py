@@ -13,8 +13,11 @@ run in ``OUT/shift.json``); this script runs the stages ``g0-noaug``, ``g0`` and
 and writes two sections of ``docs/benchmarks.md``: "gap" (G0 without and with the
 augmentation: per domain median E_R, median e_t and score, the gap ratio HIL ÷
 validation of median E_R and median e_t, each HIL result as a fraction of the chance
-row, and how much of the gap the augmentation recovers) and "shift" (G0 vs G3, as
-``bench_shift.py`` writes it). ``--stages`` runs a subset (e.g. ``g0-noaug g0`` first).
+row, and how much of the gap the augmentation recovers, then the evaluation images'
+statistics per domain: contrast, visible and seen keypoints, shadowed foreground,
+saturated pixels, re-rendered from the dataset's seed into a temporary folder; the
+images are those of ``OUT/data``) and "shift" (G0 vs G3, as ``bench_shift.py`` writes it).
+``--stages`` runs a subset (e.g. ``g0-noaug g0`` first).
 """
 
 from __future__ import annotations
@@ -144,6 +147,38 @@ def _recovery_lines(rows: list[dict[str, Any]]) -> list[str]:
     return [f"Augmentation recovers ({len(seeds)} paired seeds): " + "; ".join(parts) + "."]
 
 
+def evaluation_statistics(spec, workers: int) -> dict[str, dict[str, float]]:
+    """``{domain: DomainStats as a dict}`` of the evaluation splits of the dataset ``spec``
+    (:class:`paidvit.demo.recipes.DatasetSpec`), rendered anew: the same images as its
+    ``OUT/data`` (an image depends only on the seed, split and index)."""
+    import tempfile
+    from dataclasses import asdict
+
+    from paidvit.synth import generate_dataset
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = generate_dataset(
+            Path(tmp) / "data", n_train=0, n_val=spec.n_val, n_lightbox=spec.n_lightbox,
+            n_sunlamp=spec.n_sunlamp, size=spec.size, seed=spec.seed, workers=workers,
+            progress=False, pose_sampler=spec.pose_sampler(),
+        )  # fmt: skip
+    return {domain: asdict(stats) for domain, stats in summary.domain_stats.items()}
+
+
+def _statistics_table(stats: dict[str, dict[str, float]]) -> list[str]:
+    lines = [
+        "| domain | images | contrast | keypoints visible / seen | shadowed fg | saturated |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for domain, s in stats.items():
+        lines.append(
+            f"| {domain} | {s['images']} | {s['contrast']:.3f} | {s['keypoints_visible']:.2f} / "
+            f"{s['keypoints_seen']:.2f} | {s['shadowed_fraction']:.3f} | "
+            f"{s['saturated_fraction']:.4f} |"
+        )
+    return lines
+
+
 def gap_markdown(result: dict[str, Any]) -> str:
     """The "gap" section body."""
     rows, chance = result["rows"], result.get("chance")
@@ -163,6 +198,18 @@ def gap_markdown(result: dict[str, Any]) -> str:
         "",
         *_recovery_lines(rows),
         "",
+        *(
+            [
+                "The evaluation images (docs/synth.md's statistics: contrast of the spacecraft "
+                "against the ring around it, keypoints in view and not hidden / standing out "
+                "from their surroundings, foreground no light reaches, pixels ≥ 250):",
+                "",
+                *_statistics_table(result["domain_stats"]),
+                "",
+            ]
+            if result.get("domain_stats")
+            else []
+        ),  # fmt: skip
         "Runs: "
         + ", ".join(f"{r['stage']}-seed{r['seed']}" for r in rows)
         + (f"; pending: {', '.join(result['pending'])}" if result.get("pending") else "")
@@ -175,9 +222,11 @@ def gap_markdown(result: dict[str, Any]) -> str:
     return "\n".join(text)
 
 
-def write_sections(result: dict[str, Any], doc: Path) -> None:
-    """The "gap" section and, once G3 has run, the "shift" section (G0 vs G3 only)."""
+def write_sections(result: dict[str, Any], doc: Path, domain_stats=None) -> None:
+    """The "gap" section (with ``domain_stats``, the evaluation images' statistics) and,
+    once G3 has run, the "shift" section (G0 vs G3 only)."""
     text = doc.read_text() if doc.is_file() else ""
+    result = {**result, "domain_stats": domain_stats}
     text = replace_section(text, SECTION, gap_markdown(result))
     shift_rows = [r for r in result["rows"] if r["stage"] in SHIFT_STAGES]
     if any(r["stage"] == "G3" for r in shift_rows):
@@ -194,8 +243,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     doc = Path(args.doc)
-    bench_shift.run(args, report=(lambda result: write_sections(result, doc)) if args.write_docs
-                    else None)  # fmt: skip
+    stats = None
+    if args.write_docs:
+        from paidvit.train.runtime import resolve_device
+
+        spec = bench_shift.shift_recipe(args, resolve_device(args.device).type).dataset
+        stats = evaluation_statistics(spec, args.workers)
+    bench_shift.run(args, report=(lambda result: write_sections(result, doc, stats))
+                    if args.write_docs else None)  # fmt: skip
     return 0
 
 

@@ -278,7 +278,8 @@ def write_docs(result: dict[str, Any], doc: Path = DOC) -> None:
     )
 
 
-def _recipe(args: argparse.Namespace, device_type: str):
+def shift_recipe(args: argparse.Namespace, device_type: str):
+    """The recipe of the options (the lab's, or the demo's corridor with ``--poses corridor``)."""
     from paidvit.demo.pipeline import smoke_recipe
     from paidvit.demo.recipes import recipe_for
 
@@ -344,7 +345,7 @@ def run(args: argparse.Namespace, report=None) -> dict[str, Any]:
     from paidvit.train.runtime import resolve_device
 
     device_type = resolve_device(args.device).type
-    recipe = _recipe(args, device_type)
+    recipe = shift_recipe(args, device_type)
     steps = args.steps or recipe.steps if args.tiny else args.steps or DEFAULT_STEPS[device_type]
     out = Path(args.out)
     ensure_dataset(out / "data", recipe.dataset, workers=args.workers, progress=False)

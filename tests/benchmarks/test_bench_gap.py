@@ -39,6 +39,7 @@ def test_tiny_run_writes_the_gap_and_the_shift_sections(bench, tmp_path):
     gap_section = text.split("<!-- bench:gap:start -->")[1].split("<!-- bench:gap:end -->")[0]
     assert "| G0 no-aug | 1 |" in gap_section and "| chance: mean target |" in gap_section
     assert "Augmentation recovers (1 paired seeds)" in gap_section
+    assert "| sunlamp | 4 |" in gap_section  # the evaluation images' statistics
     shift = text.split("<!-- bench:shift:start -->")[1].split("<!-- bench:shift:end -->")[0]
     assert "| G3 | 0 |" in shift and "G0 no-aug" not in shift
     # --finished-only: the finished runs re-evaluated, nothing trained, the rest pending

@@ -70,6 +70,22 @@ def test_sunlamp_lamp_never_in_view_and_sometimes_flaring():
     assert 0.1 < np.mean(off_axis <= 40.0) < 0.3  # against the lamp in about a fifth
 
 
+def test_lamp_hot_spot_dims_the_beam_but_shadows_nothing():
+    from paidvit.synth.domains import BEAM_FALLOFF
+    from paidvit.synth.mechanisms import shadowed_fraction
+
+    hot_spot = mechanism("lamp hot spot")
+    renderer = TangoRenderer(SIZE, domain="sunlamp")
+    for seed in range(3):
+        R, t = UniformPoseSampler().sample(np.random.default_rng(seed), renderer.camera)
+        sample = sample_domain("sunlamp", np.random.default_rng(300 + seed))
+        assert BEAM_FALLOFF[0] <= sample.lighting.beam.falloff < BEAM_FALLOFF[1] < 1.0
+        on = renderer.render_with(R, t, sample, np.random.default_rng(seed))
+        off = renderer.render_with(R, t, hot_spot.without(sample), np.random.default_rng(seed))
+        # the core's edge keeps ≥ 10 % of the axis's irradiance: what was lit stays lit
+        assert shadowed_fraction(on) - shadowed_fraction(off) < 0.01
+
+
 def test_lightbox_environment_carries_the_light_boxes_irradiance():
     from paidvit.synth.domains import cap_solid_angle
 

@@ -14,11 +14,12 @@
     column fixed-pattern noise, black background.
 ``sunlamp``
     (like SPEED+'s sunlamp HIL domain) the mock-up lit by one very strong lamp whose beam
-    covers only part of the body (the rest in deep shadow), the lamp's disc and a dark
-    room mirrored in the foil (glints), saturated highlights that bloom along the
-    sensor columns, an optical halo, glare streaks and lens-flare ghosts (also of the lamp
-    itself when it is near the field of view), veiling glare, defocus, vignetting,
-    another response curve and shot-noise-dominated noise, black background.
+    covers only part of the body (the rest in deep shadow) and is brightest on its axis
+    (a hot spot), the lamp's disc and a dark room mirrored in the foil (glints),
+    saturated highlights that bloom along the sensor columns, an optical halo, glare
+    streaks and lens-flare ghosts (also of the lamp itself when it is near the field of
+    view), veiling glare, defocus, vignetting, another response curve and
+    shot-noise-dominated noise, black background.
 
 All directions are camera-frame unit vectors pointing from the scene *towards* the
 light. Every value is drawn from the image's own ``rng``, so an image depends only on
@@ -88,13 +89,18 @@ class Beam:
     Attributes:
         offset_m: ``(3,)`` camera-frame offset of the beam axis from the body's bounding
             centre (only its part across the beam matters).
-        radius_m: radius of the fully lit core.
-        edge_m: width of the soft edge (irradiance 1 → 0 over ``[radius, radius + edge]``).
+        radius_m: radius of the lit core.
+        edge_m: width of the soft edge (irradiance → 0 over ``[radius, radius + edge]``).
+        falloff: the lamp's hot spot: across the core the irradiance is
+            ``(1 − falloff · (r/radius)²) / (1 − falloff/2)`` at a distance ``r`` from the
+            axis — brighter on the axis, dimmer at the edge, the same mean over the core
+            (the lamp's power is only redistributed); 0 = a flat core.
     """
 
     offset_m: np.ndarray
     radius_m: float
     edge_m: float
+    falloff: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -326,10 +332,14 @@ LAMP_OFF_AXIS_DEG = (24.0, 40.0)
 """Never in the field of view (half-diagonal 20.5°), close enough to flare."""
 
 
-BEAM_RADIUS_M = (0.15, 0.45)
+BEAM_RADIUS_M = (0.12, 0.4)
 BEAM_OFFSET_M = (0.1, 0.35)
 """The sunlamp beam's core radius and the distance of its axis from the body's centre
 *(choice)*: the beam covers part of the 0.74 m × 0.77 m panel."""
+BEAM_FALLOFF = (0.5, 0.9)
+"""The lamp's hot spot *(choice)*: a reflector lamp's beam is brightest on its axis
+(1.3–1.8× the core's mean irradiance); at the core's edge it is 10–50 % of the axis's,
+then falls to 0 over the soft edge."""
 
 
 def _lamp_direction(rng: np.random.Generator) -> np.ndarray:
@@ -360,7 +370,10 @@ def _sunlamp(rng: np.random.Generator) -> DomainSample:
     )
     offset = random_direction(rng) * rng.uniform(*BEAM_OFFSET_M)
     beam = Beam(
-        offset_m=offset, radius_m=rng.uniform(*BEAM_RADIUS_M), edge_m=rng.uniform(0.05, 0.15)
+        offset_m=offset,
+        radius_m=rng.uniform(*BEAM_RADIUS_M),
+        edge_m=rng.uniform(0.05, 0.15),
+        falloff=rng.uniform(*BEAM_FALLOFF),
     )
     fill_dirs, fill = _fills([], [])
     light = Lighting(

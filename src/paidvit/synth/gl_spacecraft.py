@@ -75,10 +75,10 @@ class SpacecraftProgram:
         p["u_shininess_scale"].value = light.shininess_scale
         beam = light.beam
         if beam is None:
-            p["u_beam"].value = (0.0, 0.0)
+            p["u_beam"].value = (0.0, 0.0, 0.0)
         else:
             p["u_beam_centre"].value = tuple(R @ np.asarray(BOUNDING_CENTER_M) + t + beam.offset_m)
-            p["u_beam"].value = (beam.radius_m, beam.edge_m)
+            p["u_beam"].value = (beam.radius_m, beam.edge_m, beam.falloff)
         if self.mockup:
             self._set_environment(light.environment)
 

@@ -92,6 +92,10 @@ def _lighting(**off) -> Callable[[DomainSample], DomainSample]:
     return lambda s: s._replace(lighting=replace(s.lighting, **off))
 
 
+def _beam(**off: float) -> Callable[[DomainSample], DomainSample]:
+    return lambda s: s._replace(lighting=replace(s.lighting, beam=replace(s.lighting.beam, **off)))
+
+
 MECHANISMS: tuple[Mechanism, ...] = (
     Mechanism(
         "mock-up materials", "lightbox",
@@ -113,6 +117,12 @@ MECHANISMS: tuple[Mechanism, ...] = (
     Mechanism(
         "lamp beam", "sunlamp", "a lamp beam narrower than the target: partial illumination",
         _lighting(beam=None), shadowed_fraction, +1, "shadowed fraction of the spacecraft",
+    ),
+    Mechanism(
+        "lamp hot spot", "sunlamp",
+        "the lamp's beam brightest on its axis, dimmer towards its edge (same power)",
+        _beam(falloff=0.0), foreground_mean, -1,
+        "spacecraft mean grey level",
     ),
     Mechanism(
         "defocus", "lightbox", "the thin-lens circle of confusion of the target's depth",

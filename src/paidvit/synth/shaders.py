@@ -161,7 +161,7 @@ uniform sampler2D u_wrinkle_tex;     // RG8: height-field slopes, tileable
 uniform sampler2DShadow u_shadow_map;
 // the key light's beam (u_beam.x <= 0: unlimited)
 uniform vec3 u_beam_centre;          // a point on the beam axis, camera frame
-uniform vec2 u_beam;                 // radius, soft-edge width (m)
+uniform vec3 u_beam;                 // radius, soft-edge width (m), hot-spot fall-off
 #ifdef MOCKUP
 uniform float u_mirror[{N_MATERIALS}];  // environment reflectance at normal incidence
 uniform sampler2D u_crinkle_tex;     // RG8: facet slopes of crinkled foil, tileable
@@ -224,7 +224,9 @@ float key_beam() {{
     if (u_beam.x <= 0.0) return 1.0;
     vec3 d = v_pos - u_beam_centre;
     float across = length(d - u_key_dir * dot(d, u_key_dir));
-    return 1.0 - smoothstep(u_beam.x, u_beam.x + u_beam.y, across);
+    float r = min(across / u_beam.x, 1.0);  // the hot spot keeps the core's mean irradiance
+    float profile = (1.0 - u_beam.z * r * r) / (1.0 - 0.5 * u_beam.z);
+    return profile * (1.0 - smoothstep(u_beam.x, u_beam.x + u_beam.y, across));
 }}
 
 float blinn_phong(vec3 n, vec3 v, vec3 l, float spec, float shin) {{
