@@ -165,18 +165,26 @@ def evaluation_statistics(spec, workers: int) -> dict[str, dict[str, float]]:
     return {domain: asdict(stats) for domain, stats in summary.domain_stats.items()}
 
 
-def _statistics_table(stats: dict[str, dict[str, float]]) -> list[str]:
+def _statistics_lines(stats: dict[str, dict[str, float]] | None) -> list[str]:
+    """The evaluation images' statistics table (nothing without ``stats``)."""
+    if not stats:
+        return []
     lines = [
+        "The evaluation images (docs/synth.md's statistics: contrast of the spacecraft against "
+        "the ring around it, keypoints in view and not hidden / standing out from their "
+        "surroundings, foreground no light reaches, pixels ≥ 250):",
+        "",
         "| domain | images | contrast | keypoints visible / seen | shadowed fg | saturated |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for domain, s in stats.items():
+        name = VALIDATION if domain == "synthetic" else domain  # no training images rendered
         lines.append(
-            f"| {domain} | {s['images']} | {s['contrast']:.3f} | {s['keypoints_visible']:.2f} / "
+            f"| {name} | {s['images']} | {s['contrast']:.3f} | {s['keypoints_visible']:.2f} / "
             f"{s['keypoints_seen']:.2f} | {s['shadowed_fraction']:.3f} | "
             f"{s['saturated_fraction']:.4f} |"
         )
-    return lines
+    return [*lines, ""]
 
 
 def gap_markdown(result: dict[str, Any]) -> str:
@@ -198,18 +206,7 @@ def gap_markdown(result: dict[str, Any]) -> str:
         "",
         *_recovery_lines(rows),
         "",
-        *(
-            [
-                "The evaluation images (docs/synth.md's statistics: contrast of the spacecraft "
-                "against the ring around it, keypoints in view and not hidden / standing out "
-                "from their surroundings, foreground no light reaches, pixels ≥ 250):",
-                "",
-                *_statistics_table(result["domain_stats"]),
-                "",
-            ]
-            if result.get("domain_stats")
-            else []
-        ),  # fmt: skip
+        *_statistics_lines(result.get("domain_stats")),
         "Runs: "
         + ", ".join(f"{r['stage']}-seed{r['seed']}" for r in rows)
         + (f"; pending: {', '.join(result['pending'])}" if result.get("pending") else "")
