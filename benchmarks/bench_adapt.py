@@ -20,9 +20,11 @@ with ``synthetic/validation``, ``lightbox`` and ``sunlamp``, this measures per d
 
 Evaluation crops come from ``--boxes`` (``truth``: the oracle boxes, as the gap benchmark
 ``bench_gap.py`` reports; ``mask``: the model's own). Everything lands in
-``DIR/`` (``base/``, ``<domain>-seed<s>/`` adaptation runs, ``eval/`` tables) and
+``DIR/`` (``base/``, ``<domain>-seed<s>/`` adaptation runs, ``eval/`` tables, ``eval-mask/``
+with ``--boxes mask``) and
 ``DIR/adapt.json``; finished adaptations and evaluations are reused. ``--write-docs``
-replaces the ``bench:adapt`` section of ``docs/benchmarks.md``.
+replaces the ``bench:adapt`` section of ``docs/benchmarks.md`` (``--section NAME``: the
+``bench:NAME`` section, e.g. for a second box source or base model).
 """
 
 from __future__ import annotations
@@ -89,9 +91,10 @@ def measure(args) -> dict[str, Any]:
     out, data, base = Path(args.out), Path(args.data), Path(args.checkpoint)
     domains = [VALIDATION, *HIL]
     k = args.tta
+    evals = out / ("eval" if args.boxes == "truth" else f"eval-{args.boxes}")
     rows: dict[str, dict[str, Any]] = {}
     for tta in dict.fromkeys((1, k)):
-        res = evaluate(base, data, out / "eval" / f"base-tta{tta}", domains, tta, args.boxes)
+        res = evaluate(base, data, evals / f"base-tta{tta}", domains, tta, args.boxes)
         for d in domains:
             rows.setdefault(d, {})["base" if tta == 1 else f"base + TTA({k})"] = [res[d]]
     for domain in HIL:
@@ -99,7 +102,7 @@ def measure(args) -> dict[str, Any]:
             ckpt = adapt_run(base, data, out / f"{domain}-seed{seed}", domain, seed, args)
             for tta in dict.fromkeys((1, k)):
                 name = f"{domain}-seed{seed}-tta{tta}"
-                res = evaluate(ckpt, data, out / "eval" / name, [VALIDATION, domain], tta,
+                res = evaluate(ckpt, data, evals / name, [VALIDATION, domain], tta,
                                args.boxes)  # fmt: skip
                 label = f"+ adapt ({domain})" + ("" if tta == 1 else f" + TTA({k})")
                 for d in (VALIDATION, domain):
@@ -149,6 +152,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--write-docs", action="store_true")
+    parser.add_argument("--section", default="adapt",
+                        help="the bench:SECTION of docs/benchmarks.md --write-docs replaces")  # fmt: skip
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     info = machine_info(set_threads(args.threads))
@@ -158,7 +163,7 @@ def main(argv: list[str] | None = None) -> None:
     Path(args.out, "adapt.json").write_text(json.dumps({"info": info, "rows": rows}, indent=1))
     print(text)
     if args.write_docs:
-        DOCS.write_text(replace_section(DOCS.read_text(), "adapt", text))
+        DOCS.write_text(replace_section(DOCS.read_text(), args.section, text))
 
 
 if __name__ == "__main__":

@@ -229,6 +229,10 @@ class LossConfig:
     consistency_scale: str = choice("crop", ("crop", "teacher"))
     """The pixel unit of L_ppc and L_se2: the crop side (the paper's) or the teacher's
     keypoint spread (scale-free: ``paidvit adapt``'s, see ``adapt.consistency_scale``)."""
+    consistency_split: bool = False
+    """L_ppc and L_se2 with the student's rotation and translation compared one at a time
+    (``paidvit adapt``'s default, see ``adapt.consistency_split``); False: the paper's
+    joint keypoint disagreement."""
     consistency_fraction: float = ranged(0.5, gt=0.0, le=1.0)
     """Share of the batch (the first ⌈f·B⌉ samples) on which the strong and rotated views
     are run for L_ppc / L_se2; 1.0 uses every sample (≈3 forward passes per step)."""
@@ -310,11 +314,25 @@ class AdaptConfig:
     entropy: float = ranged(1.0, ge=0.0)
     ppc: float = ranged(1.0, ge=0.0)
     se2: float = ranged(1.0, ge=0.0)
+    anchor: float = ranged(0.0, ge=0.0)
+    """Weight of L_anchor: the adapted model's translation outputs held to the frozen base
+    model's on the same crops (:mod:`paidvit.adapt.anchor`)."""
     consistency_scale: str = choice("crop", ("crop", "teacher"))
     """The unit of the consistency terms: ``crop`` (the training's crop side) or
     ``teacher`` (the teacher's keypoint spread, under which predicting the target farther
     away lowers nothing; measured in docs/benchmarks.md: it does not stop the depth drift)."""
+    consistency_split: bool = True
+    """Compare the student's rotation and translation with the teacher's one at a time
+    (``loss.consistency_split``): with no supervised term holding the depth, the joint
+    form lets a wrong rotation be half-hidden by predicting the target farther away, and
+    adaptation drifts the depth out (measured in docs/benchmarks.md)."""
     params: list[str] = texts(lambda: list(ADAPT_PARAMS), "parameter name pattern")
+    box_outline: str = choice("ellipse", ("ellipse", "corners"))
+    """The target outline the views' crops are drawn around, from the box alone:
+    ``ellipse`` (the ellipse inscribed in the box) or ``corners`` (its four corners). Both
+    give the box itself for the plain view; for the SE(2) view turned by θ the corners'
+    box grows by up to √2 at 45° (a crop too wide for the target, which the training's
+    tight mask outline never shows), the ellipse's only as the target's could."""
 
 
 @dataclass

@@ -6,13 +6,15 @@ Their boxes come from a label-free source (the base model's two-pass ``mask`` bo
 a boxes ``file``) and the base model predicts a pose for each
 (:func:`paidvit.eval.unlabelled.predict_poses`). The views are built by the training's
 own :class:`~paidvit.data.PoseDataset` (jitter, augmentation, weak and SE(2) views) from
-records whose "label" is that base prediction and whose outline is the box
-(:class:`BoxOutlineSource`): the unsupervised objective reads no label, the pose only
-fills the view's target fields, which every term of the adaptation leaves unread.
+records whose "label" is that base prediction and whose outline comes from the box
+(:class:`BoxOutlineSource`, ``adapt.box_outline``): the unsupervised objective reads no
+label, the pose only fills the view's target fields, which every term of the adaptation
+leaves unread.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
@@ -67,22 +69,43 @@ def base_crops(images: Sequence[ImageRecord], poses) -> UnlabelledCrops:
     return UnlabelledCrops(records, boxes, poses.box_source)
 
 
-class BoxOutlineSource(RawSource):
-    """:class:`~paidvit.data.sources.RawSource` whose target outline is a given box's four
-    corners (no mask, no keypoints: nothing that needs a label)."""
+ELLIPSE_POINTS = 64
+"""Points of the inscribed-ellipse outline (its box in a turned frame is within 0.12 % of
+the exact ellipse's)."""
 
-    def __init__(self, camera: Camera, boxes: Mapping[str, Tensor], reduced_decode: bool) -> None:
+
+def box_outline_points(box: Tensor, kind: str) -> Tensor:
+    """``(N, 2)`` float64 outline of a full-image box ``(x1, y1, x2, y2)``: its 4 corners
+    (``kind="corners"``) or :data:`ELLIPSE_POINTS` points of the inscribed ellipse
+    (``"ellipse"``, which touches the four sides: its unturned box is the box)."""
+    x1, y1, x2, y2 = box.tolist()
+    if kind == "corners":
+        return torch.tensor([[x1, y1], [x2, y1], [x2, y2], [x1, y2]], dtype=torch.float64)
+    angle = torch.arange(ELLIPSE_POINTS, dtype=torch.float64) * (2 * math.pi / ELLIPSE_POINTS)
+    centre = torch.tensor([(x1 + x2) / 2, (y1 + y2) / 2], dtype=torch.float64)
+    radii = torch.tensor([(x2 - x1) / 2, (y2 - y1) / 2], dtype=torch.float64)
+    return centre + radii * torch.stack((angle.cos(), angle.sin()), dim=-1)
+
+
+class BoxOutlineSource(RawSource):
+    """:class:`~paidvit.data.sources.RawSource` whose target outline comes from a given
+    box alone (:func:`box_outline_points`; no mask, no keypoints: nothing that needs a
+    label)."""
+
+    def __init__(
+        self, camera: Camera, boxes: Mapping[str, Tensor], reduced_decode: bool,
+        outline: str = "ellipse",
+    ) -> None:  # fmt: skip
         super().__init__(camera, reduced_decode, rotated_views=True)
-        self.boxes = boxes
+        self.boxes, self.outline = boxes, outline
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
-        x1, y1, x2, y2 = self.boxes[record.filename].tolist()
-        corners = torch.tensor([[x1, y1], [x2, y1], [x2, y2], [x1, y2]], dtype=torch.float64)
+        points = box_outline_points(self.boxes[record.filename], self.outline)
 
         def images(geoms: list[ViewGeometry], out_size: int) -> list[ImageSource]:
             return [self.decode(record, geoms, out_size)] * len(geoms)
 
-        return OpenedSample(Outline(corners, 0.0, from_mask=False), None, images)
+        return OpenedSample(Outline(points, 0.0, from_mask=False), None, images)
 
 
 def adapt_dataset(model: PaidViT, cfg: Config, crops: UnlabelledCrops, camera: Camera):
@@ -97,7 +120,8 @@ def adapt_dataset(model: PaidViT, cfg: Config, crops: UnlabelledCrops, camera: C
         seed=cfg.adapt.seed, rotation_target=model.rotation_target,
         depth_ref_m=model.depth_ref_m,
     )  # fmt: skip
-    dataset.source = BoxOutlineSource(camera, crops.boxes, data_cfg.reduced_decode)
+    dataset.source = BoxOutlineSource(camera, crops.boxes, data_cfg.reduced_decode,
+                                      cfg.adapt.box_outline)  # fmt: skip
     return dataset
 
 

@@ -65,4 +65,5 @@ def adapt_loss_config(cfg: Config, has_mask_head: bool, source: str) -> LossConf
         raise UserError("adapt.entropy, adapt.ppc and adapt.se2 are all 0: nothing to minimise")
     zeros = dict.fromkeys(SUPERVISED_TERMS, 0.0)
     return replace(cfg.loss, **zeros, entropy=a.entropy, ppc=a.ppc, se2=a.se2,
-                   consistency_fraction=1.0, consistency_scale=a.consistency_scale)  # fmt: skip
+                   consistency_fraction=1.0, consistency_scale=a.consistency_scale,
+                   consistency_split=a.consistency_split)  # fmt: skip

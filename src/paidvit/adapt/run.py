@@ -31,6 +31,7 @@ from ..errors import UserError
 from ..files import FolderLock, check_output_dir, folder_is_empty, remove_temp_files
 from ..files.lock import LOCK_NAME
 from ..losses import PaidVitObjective
+from .anchor import AnchoredObjective
 from .data import adapt_dataset, base_crops, image_subset, step_keys
 from .params import adapt_loss_config, select_parameters
 
@@ -88,7 +89,7 @@ def _identity(record: dict[str, Any]) -> dict[str, Any]:
 
 def _settings(cfg: Config) -> dict[str, Any]:
     a = cfg.adapt
-    return {"batch_size": a.batch_size, "lr": a.lr, "seed": a.seed}
+    return {"batch_size": a.batch_size, "lr": a.lr, "seed": a.seed, "box_outline": a.box_outline}
 
 
 def _resume_state(last: Path, record: dict[str, Any]) -> dict[str, Any] | None:
@@ -190,6 +191,8 @@ def _record(cfg: Config, path: Path, extra: dict, root, crops, params: list[str]
             "ppc": cfg.adapt.ppc,
             "se2": cfg.adapt.se2,
             "consistency_scale": cfg.adapt.consistency_scale,
+            "consistency_split": cfg.adapt.consistency_split,
+            "anchor": cfg.adapt.anchor,
         },
         "settings": _settings(cfg),
     }
@@ -236,6 +239,8 @@ def adapt(request: AdaptRequest) -> AdaptResult:
 
 def _run(model, cfg, extra, root, crops, record, last, resumed, loss_cfg, device, progress):
     """The optimisation of :func:`adapt` in the locked run folder."""
+    # The anchor copies the base weights: before a resumed run loads its own.
+    objective = AnchoredObjective(PaidVitObjective(loss_cfg, cfg.model), model, cfg.adapt.anchor)
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad],
                                   lr=cfg.adapt.lr, weight_decay=0.0)  # fmt: skip
     start = 0
@@ -250,7 +255,6 @@ def _run(model, cfg, extra, root, crops, record, last, resumed, loss_cfg, device
                 cfg.adapt.domain, crops.box_source, cfg.adapt.steps)  # fmt: skip
     model.eval()  # no patch masking or drop path: only the chosen affines change
     dataset = adapt_dataset(model, cfg, crops, root.camera)
-    objective = PaidVitObjective(loss_cfg, cfg.model)
     bar = tqdm(total=cfg.adapt.steps, initial=start, desc=f"adapt {cfg.adapt.domain}",
                unit="step", disable=not progress)  # fmt: skip
     step, terms = start, (resumed or {}).get("metrics", {}).get("adapt", {})

@@ -53,3 +53,32 @@ def keypoint_disagreement(
     """
     s = crop_side[:, None, None]
     return F.smooth_l1_loss(uv_student / s, uv_teacher.detach() / s, beta=beta)
+
+
+def pose_consistency(
+    R_student: Tensor, t_student: Tensor, R_teacher: Tensor, t_teacher: Tensor,
+    K: Tensor, dist: Tensor | None, crop_side: Tensor, beta: float, scale: str, split: bool,
+) -> Tensor:  # fmt: skip
+    """Keypoint disagreement of a student pose with a (detached) teacher pose, both
+    ``R (B, 3, 3)``, ``t (B, 3)`` in the same camera ``K``, ``dist``; unit
+    :func:`consistency_scale` of the teacher's projection and ``crop_side (B,)``.
+
+    ``split=False``: the keypoints projected with the student's whole pose (L_ppc and
+    L_se2 as the paper defines them). ``split=True``: the mean of two disagreements, the
+    student's rotation at the teacher's translation and the teacher's rotation at the
+    student's translation, so that a rotation the student gets wrong can no longer be
+    half-hidden by predicting the target farther away (smaller projections), which the
+    joint form rewards when no supervised term holds the depth.
+    """
+    R_teacher, t_teacher = R_teacher.detach(), t_teacher.detach()
+    uv_teacher = project_keypoints(R_teacher, t_teacher, K, dist)
+    unit = consistency_scale(uv_teacher, crop_side, scale)
+    if not split:
+        uv = project_keypoints(R_student, t_student, K, dist)
+        return keypoint_disagreement(uv, uv_teacher, unit, beta)
+    uv_rotation = project_keypoints(R_student, t_teacher, K, dist)
+    uv_translation = project_keypoints(R_teacher, t_student, K, dist)
+    return 0.5 * (
+        keypoint_disagreement(uv_rotation, uv_teacher, unit, beta)
+        + keypoint_disagreement(uv_translation, uv_teacher, unit, beta)
+    )

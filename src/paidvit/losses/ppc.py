@@ -7,12 +7,13 @@ from __future__ import annotations
 
 from torch import Tensor
 
-from .keypoints import consistency_scale, keypoint_disagreement, project_keypoints
+from .keypoints import pose_consistency
 
 
 def ppc_loss(
     R_student: Tensor, t_student: Tensor, R_weak: Tensor, t_weak: Tensor,
     K: Tensor, dist: Tensor | None, crop: Tensor, beta: float, scale: str = "crop",
+    split: bool = False,
 ) -> Tensor:  # fmt: skip
     """Keypoint disagreement of the fully augmented (student) view's pose with the weak
     view's (the teacher).
@@ -21,8 +22,7 @@ def ppc_loss(
     (``K (B, 3, 3)``, ``dist (B, 5)``, ``crop (B, 3)``); the 11 Tango keypoints are
     projected with each and their difference, divided by the crop side, is penalised by
     a Smooth-L1 (``beta`` in crop sides). The weak view is a stop-gradient teacher.
+    ``scale`` and ``split``: :func:`~paidvit.losses.keypoints.pose_consistency`.
     """
-    uv_student = project_keypoints(R_student, t_student, K, dist)
-    uv_weak = project_keypoints(R_weak, t_weak, K, dist)
-    unit = consistency_scale(uv_weak, crop[:, 2], scale)
-    return keypoint_disagreement(uv_student, uv_weak, unit, beta)
+    return pose_consistency(R_student, t_student, R_weak, t_weak, K, dist, crop[:, 2], beta,
+                            scale, split)  # fmt: skip

@@ -8,12 +8,13 @@ from __future__ import annotations
 from torch import Tensor
 
 from ..geometry import se2_rotate_pose
-from .keypoints import consistency_scale, keypoint_disagreement, project_keypoints
+from .keypoints import pose_consistency
 
 
 def se2_loss(
     R_rotated: Tensor, t_rotated: Tensor, theta_rad: Tensor, R_plain: Tensor, t_plain: Tensor,
     K: Tensor, dist: Tensor | None, crop: Tensor, beta: float, scale: str = "crop",
+    split: bool = False,
 ) -> Tensor:  # fmt: skip
     """SE(2) consistency of the pose predicted on the view rotated by ``theta_rad (B,)``.
 
@@ -24,10 +25,9 @@ def se2_loss(
     by the plain crop side ``crop[:, 2]``, Smooth-L1 with ``beta`` in crop sides. The
     plain view (which carries the supervised terms) is the stop-gradient teacher, so
     this term trains the rotated branch towards equivariance without pulling the plain
-    prediction towards the rotated one.
+    prediction towards the rotated one. ``scale`` and ``split``:
+    :func:`~paidvit.losses.keypoints.pose_consistency`.
     """
     R_back, t_back = se2_rotate_pose(R_rotated, t_rotated, -theta_rad)
-    uv_back = project_keypoints(R_back, t_back, K, dist)
-    uv_plain = project_keypoints(R_plain, t_plain, K, dist)
-    unit = consistency_scale(uv_plain, crop[:, 2], scale)
-    return keypoint_disagreement(uv_back, uv_plain, unit, beta)
+    return pose_consistency(R_back, t_back, R_plain, t_plain, K, dist, crop[:, 2], beta, scale,
+                            split)  # fmt: skip
