@@ -152,8 +152,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--write-docs", action="store_true")
-    parser.add_argument("--section", default="adapt",
-                        help="the bench:SECTION of docs/benchmarks.md --write-docs replaces")  # fmt: skip
+    parser.add_argument(
+        "--section", default="adapt", help="the bench:SECTION --write-docs replaces"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     info = machine_info(set_threads(args.threads))

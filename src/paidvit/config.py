@@ -314,7 +314,7 @@ class AdaptConfig:
     entropy: float = ranged(1.0, ge=0.0)
     ppc: float = ranged(1.0, ge=0.0)
     se2: float = ranged(1.0, ge=0.0)
-    anchor: float = ranged(0.0, ge=0.0)
+    anchor: float = ranged(1.0, ge=0.0)
     """Weight of L_anchor: the adapted model's translation outputs held to the frozen base
     model's on the same crops (:mod:`paidvit.adapt.anchor`)."""
     consistency_scale: str = choice("crop", ("crop", "teacher"))
