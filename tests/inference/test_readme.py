@@ -6,9 +6,6 @@ import re
 import shutil
 from pathlib import Path
 
-import cv2
-import numpy as np
-
 README = Path(__file__).resolve().parents[2] / "README.md"
 
 
@@ -18,13 +15,18 @@ def _example() -> str:
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
-def test_readme_example_runs(tiny_ckpt, speedplus_mini, tmp_path, monkeypatch, capsys):
+def test_readme_example_runs(tiny_ckpt, tmp_path, monkeypatch, capsys):
+    """On a stand-in for what ``make demo`` writes: a tiny checkpoint and one generated
+    640×400 lightbox image (the demo's size, so that the example's box is inside it)."""
+    from paidvit.synth import generate_dataset
+
     code = _example()
     assert len(code.strip().splitlines()) <= 10
-    (tmp_path / "runs/tiny/checkpoints").mkdir(parents=True)
-    shutil.copy(tiny_ckpt, tmp_path / "runs/tiny/checkpoints/best.pt")
-    (tmp_path / "speedplus-mini").symlink_to(speedplus_mini)
-    cv2.imwrite(str(tmp_path / "frame.png"), np.zeros((1200, 1920), np.uint8))
+    demo = tmp_path / "runs" / "demo"
+    (demo / "run" / "checkpoints").mkdir(parents=True)
+    shutil.copy(tiny_ckpt, demo / "run" / "checkpoints" / "best.pt")
+    generate_dataset(demo / "data", n_train=0, n_val=0, n_lightbox=1, n_sunlamp=0,
+                     size=(640, 400), progress=False)  # fmt: skip
     monkeypatch.chdir(tmp_path)
     exec(compile(code, str(README), "exec"), {})
     printed = capsys.readouterr().out
