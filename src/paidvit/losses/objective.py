@@ -119,15 +119,15 @@ class PaidVitObjective:
         R, t = self._recover(out.pose, plain, B)
         terms = self._plain_terms(out, plain, R, t)
         camera = (plain.K[:k], plain.dist[:k], plain.crop[:k])  # the plain view's, first k
-        unit = (self.cfg.kpt_beta, self.cfg.consistency_scale, self.cfg.consistency_split)
+        form = (self.cfg.kpt_beta, self.cfg.consistency_scale, self.cfg.consistency_split)
         if teacher is not None:
-            terms["ppc"] = ppc_loss(R[:k], t[:k], *teacher, *camera, *unit)
+            terms["ppc"] = ppc_loss(R[:k], t[:k], *teacher, *camera, *form)
         if rotated is not None:
             R_r, t_r = self._recover(out_all.pose[B : B + k], rotated, k)
             if batch.theta_rad is None:
                 raise ValueError("a batch with a rotated view needs theta_rad")
             theta = batch.theta_rad[:k]
-            terms["se2"] = se2_loss(R_r, t_r, theta, R[:k], t[:k], *camera, *unit)
+            terms["se2"] = se2_loss(R_r, t_r, theta, R[:k], t[:k], *camera, *form)
         total = sum((self.weights[n] * v for n, v in terms.items()), out.pose.new_zeros(()))
         return LossOutput(total, {n: v.detach() for n, v in terms.items()}, out)
 
