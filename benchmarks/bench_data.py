@@ -131,7 +131,7 @@ def dataset(
         records, opened.camera, data_cfg=cfg.data, augment_cfg=cfg.augment, img_size=img,
         patch_size=patch, mean=IMAGENET[0], std=IMAGENET[1], train=True, seed=0, cache=cache,
         mask_index=index, thumb_index=thumbs, mask_targets=cfg.loss.mask > 0 or not after,
-        augment_on_device=after,
+        rotated_mask=not after, augment_on_device=after,
     )  # fmt: skip
 
 

@@ -224,6 +224,21 @@ def _stage_dataset(root, stage: str, seed: int):
                        std=STD, train=True, seed=seed)  # fmt: skip
 
 
+def test_training_leaves_out_only_the_rotated_views_mask(mini) -> None:
+    g3 = {"paired_views": True, "se2_view": True}
+    full = make_dataset(mini, data=g3)
+    lean = make_dataset(mini, data=g3, rotated_mask=False)
+    for i in range(3):
+        a, b = full[(1, i)], lean[(1, i)]
+        assert bool(a["rotated"]["has_mask"]) and a["rotated"]["mask"].sum() > 0
+        assert not bool(b["rotated"]["has_mask"]) and b["rotated"]["mask"].sum() == 0
+        for view in ("plain", "weak", "rotated"):
+            for key, value in a[view].items():
+                if view == "rotated" and key in ("mask", "has_mask"):
+                    continue
+                torch.testing.assert_close(b[view][key], value, rtol=0, atol=0, msg=key)
+
+
 def test_g2_and_g3_supervised_views_draw_the_same_augmentation(mini) -> None:
     epochs = 20  # 240 samples a stage: a standard error of about 0.08 transforms
     g2 = _stage_dataset(mini, "g2", seed=1)
@@ -239,3 +254,13 @@ def test_g2_and_g3_supervised_views_draw_the_same_augmentation(mini) -> None:
     assert abs(d2 - d3) < 0.25 * d2  # the strengths too (mean |target − neutral|)
     # the weak teacher is milder, by far more than the sampling error (the test's power)
     assert m3 - weak > 8 * np.sqrt((v3 + v_weak) / n) and d_weak < 0.7 * d3
+
+
+def test_the_training_dataset_builds_no_rotated_mask(mini) -> None:
+    from paidvit.config import load_config
+    from paidvit.train.data_setup import _dataset
+
+    cfg = load_config("configs/g3.yaml", ["model.backbone.img_size=64"])
+    ds = _dataset(cfg, mini, mini.split("train"), 16, None, train=True)
+    sample = ds[0]
+    assert bool(sample["plain"]["has_mask"]) and not bool(sample["rotated"]["has_mask"])

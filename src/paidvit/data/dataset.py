@@ -123,6 +123,9 @@ class PoseDataset(Dataset):
             partners' JPEGs).
         mask_targets: build the views' mask targets (False: ``mask`` is zeros and
             ``has_mask`` False; the crop still comes from the mask).
+        rotated_mask: build the SE(2) view's mask target too (False: as without mask
+            targets, for that view only). Training leaves it out: the mask head runs on
+            the plain view only (:mod:`paidvit.losses.objective`); ``data show`` draws it.
         augment_on_device: ship the training views' drawn augmentation instead of
             applying it (see the module docstring).
     """
@@ -146,6 +149,7 @@ class PoseDataset(Dataset):
         mask_index: MaskIndex | None = None,
         thumb_index: ThumbIndex | None = None,
         mask_targets: bool = True,
+        rotated_mask: bool = True,
         augment_on_device: bool = False,
     ) -> None:
         if len(mean) != 3 or len(std) != 3:
@@ -158,6 +162,7 @@ class PoseDataset(Dataset):
         self.rotation_target, self.depth_ref_m = rotation_target, depth_ref_m
         self.paired = train and data_cfg.paired_views
         self.rotated = train and data_cfg.se2_view
+        self._rotated_mask = rotated_mask
         self._mean = np.asarray(mean, dtype=np.float32).reshape(3, 1, 1)
         self._std = np.asarray(std, dtype=np.float32).reshape(3, 1, 1)
         self._weak_cfg = weak_augment_config(augment_cfg)
@@ -278,7 +283,7 @@ class PoseDataset(Dataset):
             view = {"crop": torch.from_numpy(labels[i, :3]), "K": self._K32,
                     "dist": self._dist32, "R_cam_obj": torch.from_numpy(labels[i, 3:12]).view(3, 3),
                     "t_cam_obj": torch.from_numpy(labels[i, 12:]), **per_view[i]}  # fmt: skip
-            if mask is None:
+            if mask is None or (i == 1 and not self._rotated_mask):  # view 1: the SE(2) view
                 view["mask"], view["has_mask"] = self._no_mask, _FALSE
             else:
                 A = g.image_to_input(self.img_size)

@@ -218,7 +218,8 @@ def _dataset(
         train=train, seed=cfg.train.seed, rotation_target=cfg.model.rotation_target,
         depth_ref_m=cfg.model.depth_ref_m, mask_index=None if index is None else MaskIndex(index),
         thumb_index=None if thumbs is None else ThumbIndex(thumbs),
-        mask_targets=train and cfg.loss.mask > 0, augment_on_device=on_device,
+        mask_targets=train and cfg.loss.mask > 0, rotated_mask=False,
+        augment_on_device=on_device,
     )  # fmt: skip
 
 
