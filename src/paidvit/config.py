@@ -32,7 +32,7 @@ from .config_bounds import (
     text,
     texts,
 )
-from .constants import DOMAINS, HIL_DOMAINS, MAX_TTA, SPLIT_ALIASES
+from .constants import DOMAINS, HIL_DOMAINS, MAX_LOCALIZE_REFINE, MAX_TTA, SPLIT_ALIASES
 from .errors import UserError
 from .files.yaml_safe import load_yaml
 
@@ -151,7 +151,7 @@ class AugmentConfig:
 
 @dataclass
 class DataConfig:
-    ORDERED: ClassVar = (("train_pad_min", "train_pad_max"),)
+    ORDERED: ClassVar = (("train_pad_min", "train_pad_max"), ("train_pad_max", "loose_pad_max"))
 
     root: str | None = text(None)
     train_split: str = choice("synthetic/train", SPLIT_NAMES)
@@ -171,6 +171,13 @@ class DataConfig:
     """The SE(2) view's angle is uniform in ± this many degrees."""
     wide_crop_prob: float = ranged(0.0, ge=0.0, le=1.0)
     """Fraction of training crops taken around the whole image (trains mask localisation)."""
+    loose_crop_prob: float = ranged(0.0, ge=0.0, le=1.0)
+    """Fraction of training crops that are *loose*: pad log-uniform in [``train_pad_max``,
+    ``loose_pad_max``], centre shift ± ``loose_shift`` box sides. They train the pose and
+    mask heads on the off-centre, too-wide crops a detector-free first pass gives, which
+    the refinement of ``eval.localize_refine`` then tightens (docs/inference.md)."""
+    loose_pad_max: float = ranged(3.0, ge=1.0, le=10.0)
+    loose_shift: float = ranged(0.5, ge=0.0, le=2.0)
     reduced_decode: bool = True
     """Decode JPEGs at 1/2, 1/4 or 1/8 scale when every view's crop allows it."""
     cache: str | None = text(None)
@@ -280,6 +287,10 @@ class EvalConfig:
     tta: int = ranged(1, ge=1, le=MAX_TTA)
     """K of the test-time rotation ensemble of ``evaluate``, ``submit`` and ``predict`` when
     ``--tta`` is not given (1: none; docs/inference.md). Training validates without."""
+    localize_refine: int = ranged(0, ge=0, le=MAX_LOCALIZE_REFINE)
+    """Refinement steps of the detector-free localisation (``--boxes mask``, ``predict``
+    without ``--bbox``): each predicts the pose on the crop around the box and takes the
+    box of the projected keypoints (docs/inference.md). 0: the mask head's box alone."""
 
 
 ADAPT_PARAMS: tuple[str, ...] = ("backbone.*norm*", "pose_head.*norm*", "mask_head.block?.1.*")

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from .cli_args import int_in
-from .config import config_to_yaml, load_config
-from .constants import MAX_TTA
+from .config import Config, config_to_yaml, load_config
+from .constants import MAX_LOCALIZE_REFINE, MAX_TTA
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +32,25 @@ def add_tta_argument(parser: argparse.ArgumentParser) -> None:
         help="average the poses of K in-plane rotations of each crop, mapped back "
         "(1: none; default: the checkpoint's eval.tta, 1)",
     )
+
+
+def add_refine_argument(parser: argparse.ArgumentParser) -> None:
+    """``--refine N``: refinement steps of the detector-free localisation (docs/inference.md)."""
+    parser.add_argument(
+        "--refine",
+        type=int_in(0, MAX_LOCALIZE_REFINE),
+        default=None,
+        metavar="N",
+        help="refine the model's own boxes N times: pose on the crop, box of the projected "
+        "keypoints (0: the mask head's box; default: the checkpoint's eval.localize_refine)",
+    )
+
+
+def with_refine(cfg: Config, refine: int | None) -> Config:
+    """``cfg`` with ``eval.localize_refine = refine`` (unchanged for None)."""
+    if refine is None:
+        return cfg
+    return dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, localize_refine=refine))
 
 
 def _show(args: argparse.Namespace) -> int:

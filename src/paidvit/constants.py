@@ -86,6 +86,9 @@ polynomial folds back and would put far-away points inside the image."""
 # --- Inference (choice), paidvit.inference --------------------------------------------
 MAX_TTA: int = 64
 """Largest test-time rotation ensemble (``--tta K``, ``eval.tta``); K = 64 turns by 5.6°."""
+MAX_LOCALIZE_REFINE: int = 10
+"""Most refinement steps of the detector-free localisation (``--refine N``,
+``eval.localize_refine``); the box stops moving after a few."""
 
 # --- Image statistics of the synthetic generator (choice), paidvit.synth --------------
 SATURATED_GREY_LEVEL: int = 250

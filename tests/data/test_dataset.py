@@ -124,6 +124,27 @@ def test_wide_crop_covers_the_whole_image(mini) -> None:
         assert crop == pytest.approx([(w - 1) / 2, (h - 1) / 2, max(w, h)])
 
 
+def test_loose_crops_are_wide_and_off_centre_and_change_no_other_draw(mini) -> None:
+    loose = {"loose_crop_prob": 1.0, "loose_pad_max": 3.0, "loose_shift": 0.5}
+    ds = make_dataset(mini, data={**loose, "se2_view": True})
+    tight = make_dataset(mini, data={"se2_view": True})
+    pads = []
+    for i in range(len(ds)):
+        sample, other = ds[i], tight[i]
+        mask = cv2.imread(str(ds.records[i].mask_path), cv2.IMREAD_GRAYSCALE) >= 128
+        x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+        cx, cy, s = sample["plain"]["crop"].tolist()
+        b = max(w, h)
+        pads.append(s / b)
+        assert 1.5 - 1e-6 <= s / b <= 3.0 + 1e-6  # [train_pad_max, loose_pad_max]
+        assert abs(cx - (x + w / 2 - 0.5)) <= 0.5 * b + 1e-6
+        assert abs(cy - (y + h / 2 - 0.5)) <= 0.5 * b + 1e-6
+        assert sample["theta_rad"] == other["theta_rad"]  # the loose numbers come last
+        for view in ("plain", "weak", "rotated"):
+            np.testing.assert_array_equal(sample[view]["illum"], other[view]["illum"])
+    assert max(pads) > 1.6  # really looser than the tight crops' 1.5
+
+
 def test_reduced_decoding_keeps_targets_and_image_content(mini) -> None:
     kwargs = dict(img_size=32, data={"se2_view": False, "paired_views": False},
                   augment=AugmentConfig(enabled=False), seed=2)  # fmt: skip

@@ -227,3 +227,32 @@ def test_tta_in_evaluate_and_submit(tiny_checkpoint, speedplus_mini, evaluation,
                  str(from_eval)]) == 0  # fmt: skip
     assert submission.read_bytes() == from_eval.read_bytes()
     assert main(["evaluate", *base, "--tta", "0", "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_refine_in_evaluate_changes_only_the_mask_boxes(
+    tiny_checkpoint, speedplus_mini, evaluation, tmp_path
+):
+    """``--refine 0`` is the default evaluation to the bit; ``--refine 1`` replaces the
+    mask source's boxes by the projected-pose boxes, leaves the oracle rows alone, and
+    is recorded in metrics.json."""
+    base = ["--checkpoint", str(tiny_checkpoint), "--data", str(speedplus_mini), "--no-progress"]
+    runs = {}
+    for n in (0, 1):
+        out = tmp_path / f"refine{n}"
+        assert main(["evaluate", *base, "--refine", str(n), "--no-report", "--out", str(out)]) == 0
+        runs[n] = out
+    assert (runs[0] / "predictions.csv").read_bytes() == (
+        evaluation / "predictions.csv"
+    ).read_bytes()
+    assert read_table(runs[1] / "metrics.json")["meta"]["localize_refine"] == 1
+    plain = {(p.domain, p.box_source): p for p in read_predictions_csv(runs[0] / "predictions.csv")}
+    changed = set()
+    for p in read_predictions_csv(runs[1] / "predictions.csv"):
+        before = plain[p.domain, p.box_source]
+        same = np.array_equal(p.box_iou, before.box_iou) and np.array_equal(p.q_pred, before.q_pred)
+        if p.box_source == "truth":
+            assert same, p.domain
+        elif not same:
+            changed.add(p.domain)
+    assert changed  # (a random model's pose box may be clipped to the whole image it started from)
+    assert main(["evaluate", *base, "--refine", "11", "--out", str(tmp_path / "bad")]) == 2

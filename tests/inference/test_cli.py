@@ -139,3 +139,14 @@ def test_a_synthetic_speedplus_folder_with_its_camera(tiny_ckpt, speedplus_mini,
     assert all(r["box_source"] == "mask" for r in records)
     assert {"pass1", "mask_to_box", "pass2"} <= set(records[0]["timings_ms"])
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_refine_runs_the_refinement_and_is_checked(tiny_ckpt, speedplus_mini, tmp_path, capsys):
+    image = sorted((speedplus_mini / "lightbox" / "images").glob("*.jpg"))[0]
+    argv = (image, "--checkpoint", tiny_ckpt, "--camera", speedplus_mini / "camera.json",
+            "--no-overlay")  # fmt: skip
+    code, _, _ = _run(capsys, *argv, "--refine", 2, "--out", tmp_path / "two")
+    record = json.loads(next((tmp_path / "two").glob("*.json")).read_text())
+    assert code == 0 and record["box_source"] == "mask" and "refine" in record["timings_ms"]
+    code, _, err = _run(capsys, *argv, "--refine", 11, "--out", tmp_path / "bad")
+    assert code == 2 and "argument --refine: must be in 0..10, got 11" in err

@@ -106,3 +106,85 @@ def test_mask_box_source_falls_back_to_the_whole_image():
     assert box_iou(boxes[0], torch.tensor([50.0, 30.0, 150.0, 90.0]).double()) > 0.8
     torch.testing.assert_close(boxes[1], torch.tensor([-0.5, -0.5, 199.5, 119.5]).double())
     assert source.missed == 1
+
+
+class TruePoseModel(OracleModel):
+    """OracleModel whose pose head 'recovers' a fixed pose whatever the crop, recording the
+    crops it was given (refinement: the box becomes that pose's keypoint box)."""
+
+    def __init__(self, R: torch.Tensor, t: torch.Tensor) -> None:
+        super().__init__()
+        self.R, self.t, self.crops = R, t, []
+
+    def forward(self, image, with_mask=False, with_aux=False):
+        out = super().forward(image, with_mask=with_mask)
+        out.pose = torch.zeros(image.shape[0], 9)
+        out.pose_logvar = None
+        return out
+
+    def recover(self, pose, K, dist, crops):
+        self.crops.append(crops.clone())
+        B = pose.shape[0]
+        return self.R.expand(B, 3, 3), self.t.expand(B, 3)
+
+
+def _camera(w: int = 200, h: int = 120):
+    from paidvit.data import Camera
+
+    K = torch.tensor([[150.0, 0.0, w / 2 - 0.5], [0.0, 150.0, h / 2 - 0.5], [0, 0, 1]])
+    return Camera(K.double(), torch.zeros(5, dtype=torch.float64), (w, h))
+
+
+def test_keypoint_box_is_the_box_of_the_projected_body_points():
+    from paidvit.constants import TANGO_KEYPOINTS_M
+    from paidvit.inference.localization import keypoint_box
+
+    cam = _camera()
+    R, t = torch.eye(3, dtype=torch.float64)[None], torch.tensor([[0.1, -0.05, 8.0]]).double()
+    pts = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64) + t
+    uv = pts[:, :2] / pts[:, 2:] * 150.0 + torch.tensor([99.5, 59.5]).double()  # pinhole
+    want = torch.cat((uv.min(0).values, uv.max(0).values))
+    torch.testing.assert_close(keypoint_box(R, t, cam)[0], want)
+
+
+def test_refinement_replaces_the_mask_box_with_the_predicted_pose_box():
+    from paidvit.geometry import crop_from_box
+    from paidvit.inference.localization import keypoint_box
+
+    cam = _camera()
+    R, t = torch.eye(3, dtype=torch.float64), torch.tensor([0.2, 0.1, 9.0]).double()
+    model = TruePoseModel(R, t)
+    lit = np.zeros((120, 200), np.float32)
+    lit[20:100, 30:170] = 1.0  # the mask finds a box far wider than the pose's
+    images = [lit, np.zeros_like(lit)]  # the second: nothing found
+    loc = localize(model, images, SPEC, refine=2, camera=cam, pad=1.3)
+    want = keypoint_box(R[None], t[None], cam)[0]
+    assert loc.found.tolist() == [True, False]
+    assert torch.isnan(loc.mask_boxes[1]).all() and torch.isfinite(loc.mask_boxes[0]).all()
+    torch.testing.assert_close(loc.boxes, torch.stack([want, want]))
+    assert len(model.crops) == 2  # one forward per step, both images in it
+    whole = torch.tensor([-0.5, -0.5, 199.5, 119.5]).double()
+    start = torch.stack([loc.mask_boxes[0], whole])  # misses start from the whole image
+    torch.testing.assert_close(model.crops[0], crop_from_box(start, 1.3))
+    torch.testing.assert_close(model.crops[1], crop_from_box(torch.stack([want, want]), 1.3))
+    source = MaskBoxSource(model, SPEC, refine=1, camera=cam)
+    torch.testing.assert_close(source.boxes([None, None], images), torch.stack([want, want]))
+    assert source.missed == 1
+    with pytest.raises(ValueError, match="camera"):
+        localize(model, images, SPEC, refine=1)
+
+
+def test_predictor_refines_its_own_box_with_the_images_camera():
+    from paidvit.inference import Predictor
+    from paidvit.inference.localization import keypoint_box
+
+    cam = _camera()
+    R, t = torch.eye(3, dtype=torch.float64), torch.tensor([0.2, 0.1, 9.0]).double()
+    lit = np.zeros((120, 200), np.float32)
+    lit[20:100, 30:170] = 1.0
+    result = Predictor(TruePoseModel(R, t), SPEC, refine=2).predict(lit, camera=cam)
+    want = keypoint_box(R[None], t[None], cam)[0]
+    np.testing.assert_allclose(result.box, want.numpy())
+    assert result.box_source == "mask"
+    plain = Predictor(TruePoseModel(R, t), SPEC).predict(lit, camera=cam)  # no refinement
+    assert box_iou(torch.from_numpy(plain.box), torch.tensor([30.0, 20, 170, 100]).double()) > 0.8

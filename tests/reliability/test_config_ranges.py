@@ -200,7 +200,8 @@ def _ordered_pairs(cls: type, prefix: str = "") -> list[tuple[str, str]]:
 def test_every_ordered_pair_is_checked():
     pairs = _ordered_pairs(Config)
     assert ("data.train_pad_min", "data.train_pad_max") in pairs
-    assert ("augment.blur.low", "augment.blur.high") in pairs and len(pairs) == 12
+    assert ("data.train_pad_max", "data.loose_pad_max") in pairs
+    assert ("augment.blur.low", "augment.blur.high") in pairs and len(pairs) == 13
     for low, high in pairs:
         cfg = Config()
         _set(cfg, low, get_dotted(cfg, high))  # equal: fine

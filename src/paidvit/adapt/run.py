@@ -166,7 +166,7 @@ def _crops(model, cfg: Config, root, device, progress: bool):
     names = {domain: [r.filename for r in images]}
     source_name = "file" if cfg.adapt.boxes_file else "mask"
     folders = {domain: str(images_folder(root, domain))}
-    source = label_free_source(source_name, model, cfg, names, root.camera.image_size,
+    source = label_free_source(source_name, model, cfg, names, root.camera,
                                cfg.adapt.boxes_file, folders)  # fmt: skip
     settings = EvalSettings(device, cfg.eval.batch_size, progress=progress)
     poses = predict_poses(model, cfg, root.camera, domain, images, source, settings)

@@ -14,6 +14,9 @@ arithmetic in numpy (the ``*_np`` twins of :mod:`paidvit.geometry.crops`).
 * **Jitter** (training): the crop side is ``pad · b`` with ``pad ~ U(train_pad_min,
   train_pad_max)``, ``b`` the box's longer side, and its centre moves by
   ``U(−jitter_shift, jitter_shift) · b`` on each axis. At test time ``pad = data.pad``.
+* A **loose** crop (probability ``loose_crop_prob``) draws its pad log-uniformly in
+  ``[train_pad_max, loose_pad_max]`` and its shift in ``± loose_shift · b``: the wide,
+  off-centre crops around a first-pass box that the detector-free refinement starts from.
 * A **wide** crop (probability ``wide_crop_prob``) covers the whole image: centred on
   the image centre (``((W − 1)/2, (H − 1)/2)``, mapped into the view's frame), side
   ``max(W, H)``.
@@ -171,6 +174,12 @@ def draw_jitter(rng: np.random.Generator, cfg: DataConfig, train: bool) -> Jitte
     theta = math.radians(rng.uniform(-cfg.se2_max_deg, cfg.se2_max_deg))
     if not train:
         return Jitter(cfg.pad, (0.0, 0.0), False, 0.0)
+    # the loose crop's numbers come last, so configs from before it draw as they did
+    loose = rng.uniform() < cfg.loose_crop_prob
+    loose_pad = math.exp(rng.uniform(math.log(cfg.train_pad_max), math.log(cfg.loose_pad_max)))
+    loose_shift = rng.uniform(-cfg.loose_shift, cfg.loose_shift, size=2)
+    if loose:
+        pad, shift = loose_pad, loose_shift
     return Jitter(float(pad), (float(shift[0]), float(shift[1])), bool(wide), theta)
 
 

@@ -28,6 +28,7 @@ import torch
 from torch import Tensor, nn
 
 from ..config import Config
+from ..data.speedplus import Camera
 from ..errors import UserError
 from .boxes_file import read_boxes_file
 
@@ -100,20 +101,25 @@ def label_free_source(
     model: nn.Module,
     cfg: Config,
     images: Mapping[str, Sequence[str]],
-    image_size: tuple[int, int],
+    camera: Camera,
     boxes_file: str | Path | None = None,
     folders: Mapping[str, str] | None = None,
 ) -> BoxSource:
-    """The ``mask`` or ``file`` box source for ``model`` over ``images`` (domain → file names).
+    """The ``mask`` or ``file`` box source for ``model`` over ``images`` (domain → file names)
+    taken with ``camera``.
 
-    The boxes file is read and validated here, against exactly these images.
+    The boxes file is read and validated here, against exactly these images. The mask
+    source refines its boxes ``cfg.eval.localize_refine`` times at the test pad.
     """
     check_box_sources([name], model, boxes_file)
     if name == TRUTH:
         raise ValueError("truth boxes come from the labels, not from a label-free source")
     if name == FILE:
         assert boxes_file is not None
-        return FileBoxSource(read_boxes_file(boxes_file, images, image_size, folders), boxes_file)
+        boxes = read_boxes_file(boxes_file, images, camera.image_size, folders)
+        return FileBoxSource(boxes, boxes_file)
     from ..inference import InputSpec, MaskBoxSource
 
-    return MaskBoxSource(model, InputSpec.from_model_config(cfg.model))
+    spec = InputSpec.from_model_config(cfg.model)
+    return MaskBoxSource(model, spec, refine=cfg.eval.localize_refine, camera=camera,
+                         pad=cfg.data.pad)  # fmt: skip

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..cli_args import MAX_WORKERS, int_in
-from ..config_cli import add_set_argument, add_tta_argument
+from ..config_cli import add_refine_argument, add_set_argument, add_tta_argument, with_refine
 from ..files import check_output_dir, check_output_file
 
 if TYPE_CHECKING:
@@ -76,6 +76,7 @@ def _options(
         progress=not args.no_progress,
         boxes=boxes,
         tta=getattr(args, "tta", None),
+        refine=getattr(args, "refine", None),
     )
 
 
@@ -88,6 +89,7 @@ def _add_boxes_options(p: argparse.ArgumentParser, choices: tuple[str, ...], hel
         help="a boxes file: category,filename,x1,y1,x2,y2 per image, no header (the 'file' "
         "source; validated strictly)",
     )
+    add_refine_argument(p)
 
 
 def _print_paths(paths: list[Path]) -> None:
@@ -132,6 +134,7 @@ def _label_free_predictions(args: argparse.Namespace) -> list:
     model, cfg, _ = load_model_from_checkpoint(
         checkpoint_file(args.checkpoint), use_ema=not args.raw_weights, device=device
     )
+    cfg = with_refine(cfg, args.refine)
     source = args.boxes or ("file" if args.boxes_file else "mask")
     tta = check_tta(cfg.eval.tta if args.tta is None else args.tta)
     settings = EvalSettings(device, args.batch_size or cfg.eval.batch_size,

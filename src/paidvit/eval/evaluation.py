@@ -23,6 +23,7 @@ from typing import Any
 
 from ..adapt.record import adapted_summary
 from ..config import Config
+from ..config_cli import with_refine
 from ..data import SpeedPlusRoot, open_speedplus
 from ..data.checks import prepare_records
 from ..data.speedplus import canonical_split
@@ -58,6 +59,8 @@ class EvalOptions:
     """Any other box source: evaluated alone (wins over ``boxes``)."""
     tta: int | None = None
     """K of the test-time rotation ensemble (:mod:`paidvit.inference.tta`); None: ``eval.tta``."""
+    refine: int | None = None
+    """Refinement steps of the ``mask`` boxes; None: ``eval.localize_refine``."""
 
 
 @dataclass
@@ -121,7 +124,7 @@ def make_box_sources(
             continue
         images = {d: [r.filename for r in root.split(d)] for d in domains}
         folders = {d: str(root.label_file(d)) for d in domains}
-        source = label_free_source(name, model, cfg, images, root.camera.image_size,
+        source = label_free_source(name, model, cfg, images, root.camera,
                                    options.boxes_file, folders)  # fmt: skip
         sources.append((name, source))
     return sources
@@ -141,6 +144,7 @@ def _meta(ckpt_path: Path, extra: dict, cfg: Config, data_root, settings, second
         "git_sha": extra.get("git_sha"),
         "device": str(settings.device),
         "tta": settings.tta,
+        "localize_refine": cfg.eval.localize_refine,
         "adapted": adapted_summary(extra.get("adapted")),
         "predict_seconds": round(seconds, 2),
     }
@@ -162,6 +166,7 @@ def evaluate_checkpoint(
     model, cfg, extra = load_model_from_checkpoint(
         ckpt_path, use_ema=options.use_ema, device=device
     )
+    cfg = with_refine(cfg, options.refine)
     domains = resolve_domains(root, options.domains, cfg.eval.domains)
     for domain in domains:  # the labels are the reference: an impossible pose is one line
         prepare_records(root, domain, skip_bad=False, skip_hint="")  # before any inference

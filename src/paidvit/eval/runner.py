@@ -27,15 +27,13 @@ from torch import Tensor
 from tqdm.auto import tqdm
 
 from ..config import Config
-from ..constants import TANGO_KEYPOINTS_M
 from ..data import PoseDataset, SampleRecord, SpeedPlusRoot, build_loader
 from ..geometry import (
-    box_from_points,
     box_iou,
     encode_pose,
-    project_points,
     speedplus_label_to_pose,
 )
+from ..inference.localization import keypoint_box
 from ..inference.tta import RotationEnsemble
 from ..models import PaidViT, backbone_mean_std
 from .boxes import TRUTH, BoxSource
@@ -121,12 +119,7 @@ def keypoint_boxes(records: Sequence[SampleRecord], root: SpeedPlusRoot) -> Tens
     """Boxes ``(B, 4)`` around the 11 Tango keypoints and the body origin under the label poses."""
     q = torch.tensor([r.q_wxyz for r in records], dtype=torch.float64)
     t = torch.tensor([r.t_cam_obj_m for r in records], dtype=torch.float64)
-    R, t = speedplus_label_to_pose(q, t)
-    keypoints = torch.tensor(TANGO_KEYPOINTS_M, dtype=torch.float64)
-    points = torch.cat((keypoints, torch.zeros(1, 3, dtype=torch.float64)))  # (12, 3)
-    x_cam = points @ R.transpose(-1, -2) + t[:, None]  # (B, 12, 3)
-    uv = project_points(x_cam, root.camera.K, root.camera.dist)  # (B, 12, 2)
-    return box_from_points(uv, root.camera.image_size)
+    return keypoint_box(*speedplus_label_to_pose(q, t), root.camera)
 
 
 def with_labels(

@@ -145,7 +145,7 @@ def predict_unlabelled(
     listings = {d: list_domain_images(root, d) for d in domains}
     names = {d: [r.filename for r in recs] for d, recs in listings.items()}
     folders = {d: str(images_folder(root, d)) for d in domains}
-    box_source = label_free_source(source, model, cfg, names, root.camera.image_size,
+    box_source = label_free_source(source, model, cfg, names, root.camera,
                                    boxes_file, folders)  # fmt: skip
     out = [predict_poses(model, cfg, root.camera, d, recs, box_source, settings)
            for d, recs in listings.items()]  # fmt: skip

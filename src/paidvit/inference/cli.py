@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from ..cli_args import number_in
-from ..config_cli import add_tta_argument
+from ..config_cli import add_refine_argument, add_tta_argument
 from ..errors import UserError
 from ..files import check_output_dir, ensure_dir, write_image, write_json
 
@@ -64,6 +64,8 @@ def _predict(args: argparse.Namespace) -> int:
     )
     if args.mask_threshold is not None:
         predictor.mask_threshold = args.mask_threshold
+    if args.refine is not None:
+        predictor.refine = args.refine
     for image, stem in tqdm(
         list(zip(images, stems, strict=True)), desc="predict", unit="img", disable=len(images) < 2
     ):
@@ -129,4 +131,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-overlay", action="store_true", help="skip the overlay PNGs")
     add_tta_argument(parser)
+    add_refine_argument(parser)
     parser.set_defaults(func=_predict)

@@ -7,6 +7,14 @@ the largest 8-connected component is kept and its box is mapped back to full-ima
 pixels through the inverse crop affine (:func:`mask_to_box`). Pass 2 then takes the
 tight test crop around that box (``crop_from_box(box, pad)``) and predicts the pose.
 Variants trained with ``data.wide_crop_prob > 0`` have seen such wide crops.
+
+**Refinement** (``refine`` steps, the config's ``eval.localize_refine``): the mask's box
+from a whole image is coarse (a 96-px view of a 640-px image). Each step predicts the
+pose on the crop around the current box and replaces the box with the box of the 11
+Tango keypoints and the body origin projected with that pose (:func:`pose_box`) — the
+very box the box IoU is scored against. A model trained with loose crops
+(``data.loose_crop_prob``) predicts the target's position from the too-wide,
+off-centre crops of a first pass, so the box tightens step by step.
 """
 
 from __future__ import annotations
@@ -20,6 +28,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from ..config_bounds import Interval
+from ..constants import TANGO_KEYPOINTS_M
+from ..data.speedplus import Camera
 from ..errors import UserError
 from ..geometry import (
     apply_affine,
@@ -27,6 +37,7 @@ from ..geometry import (
     crop_from_box,
     crop_to_input_affine,
     invert_affine,
+    project_points,
 )
 from .images import InputSpec, make_inputs
 from .timing import StageTimer
@@ -113,14 +124,47 @@ class Localization:
     """Result of :func:`localize` for B images.
 
     Attributes:
-        boxes: ``(B, 4)`` float64 ``(x1, y1, x2, y2)`` full-image pixels; NaN where not found.
+        boxes: ``(B, 4)`` float64 ``(x1, y1, x2, y2)`` full-image pixels: the refined boxes
+            (refinement starts from the whole image where the mask found nothing), else the
+            mask's (NaN where not found).
         found: ``(B,)`` bool, whether the mask had any pixel above the threshold.
         crops: ``(B, 3)`` float64 the pass-1 crops (whole image).
+        mask_boxes: ``(B, 4)`` the mask's boxes before refinement (NaN where not found).
     """
 
     boxes: Tensor
     found: Tensor
     crops: Tensor
+    mask_boxes: Tensor
+
+
+_BODY_POINTS = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
+
+
+def keypoint_box(R_cam_obj: Tensor, t_cam_obj: Tensor, camera: Camera) -> Tensor:
+    """Boxes ``(B, 4)`` float64 of the 11 Tango keypoints and the body origin seen with
+    poses ``(R (B, 3, 3), t (B, 3))`` through ``camera`` (distorted), clipped to the image:
+    the ground-truth box of the box IoU when the pose is the label's."""
+    x_cam = _BODY_POINTS @ R_cam_obj.to(torch.float64).transpose(-1, -2)
+    x_cam = x_cam + t_cam_obj.to(torch.float64)[:, None]  # (B, 12, 3)
+    uv = project_points(x_cam, camera.K, camera.dist)  # (B, 12, 2)
+    return box_from_points(uv, camera.image_size)
+
+
+def pose_box(
+    model: nn.Module,
+    images: Sequence[np.ndarray],
+    boxes: Tensor,
+    camera: Camera,
+    spec: InputSpec,
+    pad: float,
+) -> Tensor:
+    """One refinement step: the keypoint boxes ``(B, 4)`` of the poses predicted on the
+    crops ``crop_from_box(boxes, pad)`` (no rotation ensemble)."""
+    from .predictor import estimate_poses  # the predictor builds on this module
+
+    est = estimate_poses(model, images, boxes, camera.K[None], camera.dist[None], spec, pad=pad)
+    return keypoint_box(est.R_cam_obj, est.t_cam_obj, camera)
 
 
 NO_MASK_HEAD = (
@@ -143,14 +187,21 @@ def localize(
     *,
     threshold: float = MASK_THRESHOLD,
     timer: StageTimer | None = None,
+    refine: int = 0,
+    camera: Camera | None = None,
+    pad: float = 1.2,
 ) -> Localization:
     """Pass 1 for a batch: boxes of the target in B grey images ``(H, W)`` ``[0, 1]``.
 
     The model (a :class:`~paidvit.models.PaidViT` or anything with its interface, in eval
-    mode) runs once on the whole-image crops with ``with_mask=True``. ``timer`` (optional)
-    records the stages ``pass1`` (crop + forward) and ``mask_to_box``.
+    mode) runs once on the whole-image crops with ``with_mask=True``, then ``refine``
+    times on the crops (side ``pad`` × the box's) around the current boxes
+    (:func:`pose_box`; needs the images' ``camera``). ``timer`` (optional) records the
+    stages ``pass1`` (crop + forward), ``mask_to_box`` and ``refine``.
     """
     require_mask_head(model)
+    if refine and camera is None:
+        raise ValueError("refining the boxes needs the images' camera")
     device = next(model.parameters()).device
     timer = timer or StageTimer(device)
     sizes = [(int(g.shape[1]), int(g.shape[0])) for g in images]
@@ -161,29 +212,50 @@ def localize(
     if out.mask_logits is None:
         raise UserError(NO_MASK_HEAD)
     with timer("mask_to_box"):
-        boxes, found = mask_to_box(out.mask_logits, crops, sizes, spec.img_size, threshold)
-    return Localization(boxes=boxes, found=found, crops=crops)
+        mask_boxes, found = mask_to_box(out.mask_logits, crops, sizes, spec.img_size, threshold)
+    boxes = mask_boxes
+    if refine:
+        whole = torch.stack([whole_image_box(s) for s in sizes])
+        boxes = torch.where(found[:, None], mask_boxes, whole)
+        with timer("refine"):
+            for _ in range(refine):
+                boxes = pose_box(model, images, boxes, camera, spec, pad)  # type: ignore[arg-type]
+    return Localization(boxes=boxes, found=found, crops=crops, mask_boxes=mask_boxes)
 
 
 class MaskBoxSource:
     """The ``mask`` box source of ``paidvit evaluate`` and ``submit``
     (:class:`paidvit.eval.boxes.BoxSource`): no labels.
 
-    Boxes from :func:`localize`; where the mask finds nothing, the whole image (so the
-    pose is still predicted, and the box IoU records the miss). ``missed`` counts those.
+    Boxes from :func:`localize` (``refine`` steps with ``camera``, ``pad``); where the
+    mask finds nothing, the whole image (so the pose is still predicted, and the box IoU
+    records the miss), refined like the others. ``missed`` counts those.
     """
 
     name = "mask"
     description = "the model's own boxes from its two-pass mask-head localisation, no labels"
 
-    def __init__(self, model: nn.Module, spec: InputSpec, threshold: float = MASK_THRESHOLD):
+    def __init__(
+        self,
+        model: nn.Module,
+        spec: InputSpec,
+        threshold: float = MASK_THRESHOLD,
+        *,
+        refine: int = 0,
+        camera: Camera | None = None,
+        pad: float = 1.2,
+    ):
         require_mask_head(model)
         self.model, self.spec, self.threshold = model, spec, threshold
+        self.refine, self.camera, self.pad = refine, camera, pad
         self.missed = 0
 
     def boxes(self, records: Sequence[object], images: Sequence[np.ndarray]) -> Tensor:
         """Boxes ``(B, 4)`` float64 for B grey images (``records`` are not used)."""
-        loc = localize(self.model, images, self.spec, threshold=self.threshold)
-        whole = torch.stack([whole_image_box((g.shape[1], g.shape[0])) for g in images])
+        loc = localize(self.model, images, self.spec, threshold=self.threshold,
+                       refine=self.refine, camera=self.camera, pad=self.pad)  # fmt: skip
         self.missed += int((~loc.found).sum())
+        if self.refine:
+            return loc.boxes
+        whole = torch.stack([whole_image_box((g.shape[1], g.shape[0])) for g in images])
         return torch.where(loc.found[:, None], loc.boxes, whole)

@@ -218,6 +218,8 @@ class Predictor:
         mask_threshold: probability threshold of the pass-1 mask.
         tta: K of the test-time rotation ensemble of pass 2 (:mod:`paidvit.inference.tta`;
             1 = none, the default).
+        refine: refinement steps of the localisation without a box (:func:`localize`;
+            the checkpoint's ``eval.localize_refine``).
     """
 
     def __init__(
@@ -228,8 +230,10 @@ class Predictor:
         pad: float = 1.2,
         mask_threshold: float = MASK_THRESHOLD,
         tta: int = 1,
+        refine: int = 0,
     ) -> None:
         self.model = model.eval()
+        self.refine = refine
         self.spec = spec
         self.pad = pad
         self.mask_threshold = mask_threshold
@@ -256,7 +260,8 @@ class Predictor:
 
         model, cfg, _ = load_model_from_checkpoint(path, use_ema=use_ema, device=device)
         k = cfg.eval.tta if tta is None else tta
-        return cls(model, InputSpec.from_model_config(cfg.model), pad=cfg.data.pad, tta=k)
+        return cls(model, InputSpec.from_model_config(cfg.model), pad=cfg.data.pad, tta=k,
+                   refine=cfg.eval.localize_refine)  # fmt: skip
 
     @torch.no_grad()
     def predict(
@@ -286,9 +291,8 @@ class Predictor:
         size = (int(gray.shape[1]), int(gray.shape[0]))
         cam = resolve_camera(camera, size, source)
         if bbox is None:
-            loc = localize(
-                self.model, [gray], self.spec, threshold=self.mask_threshold, timer=timer
-            )
+            loc = localize(self.model, [gray], self.spec, threshold=self.mask_threshold,
+                           timer=timer, refine=self.refine, camera=cam, pad=self.pad)  # fmt: skip
             if not bool(loc.found[0]):
                 raise UserError(
                     f"{source}: the mask head found no target (no pixel above "
