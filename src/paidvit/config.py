@@ -52,6 +52,13 @@ class BackboneConfig:
     """A local weights file (.safetensors or .pth) for offline machines; wins over the hub."""
     img_size: int = ranged(224, ge=8, le=4096)
     """Input side, pixels (a multiple of the patch size)."""
+    patch_size: int | None = ranged(None, ge=1, le=64)
+    """The patch size instead of the timm model's own (None): on a hybrid, the patch
+    embedding's stride over the CNN stem's features. A finer patch grid gives IoU-grade
+    masks at a small input (docs/demo.md); pretrained weights of another patch size are
+    resampled by timm where it can."""
+    depth: int | None = ranged(None, ge=1, le=64)
+    """The number of transformer blocks instead of the timm model's own (None)."""
     drop_path_rate: float = ranged(0.1, ge=0.0, lt=1.0)
     grad_checkpointing: bool = False
 

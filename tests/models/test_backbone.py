@@ -47,6 +47,15 @@ def test_tokens_split_cls_and_patches(name, img_size, grid, stride, prefix):
     torch.testing.assert_close(F_patch, raw[:, prefix:])
 
 
+def test_patch_size_and_depth_override_the_timm_model():
+    backbone = VitBackbone(_cfg("vit_tiny_r_s16_p8_224", 64, patch_size=4, depth=3)).eval()
+    assert backbone.grid_size == (4, 4) and backbone.patch_size == 16  # stem 4 × patch 4
+    assert len(backbone.vit.blocks) == 3
+    f_cls, F_patch = backbone(torch.randn(1, 3, 64, 64))
+    assert F_patch.shape == (1, 16, backbone.embed_dim)
+    assert VitBackbone(_cfg("vit_tiny_r_s16_p8_224", 64)).grid_size == (2, 2)  # the default
+
+
 def test_model_without_class_token_is_refused():
     # one prefix token, but it is a register token, not a CLS token
     with pytest.raises(UserError, match="no CLS token"):

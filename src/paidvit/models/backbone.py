@@ -54,6 +54,8 @@ def _create_timm_model(cfg: BackboneConfig) -> nn.Module:
         raise UserError(f"config key 'model.backbone.name': unknown timm model {cfg.name!r}")
     path = resolve_weights(cfg)
     kwargs = dict(img_size=cfg.img_size, num_classes=0, drop_path_rate=cfg.drop_path_rate)
+    kwargs.update({k: v for k, v in (("patch_size", cfg.patch_size), ("depth", cfg.depth))
+                   if v is not None})  # fmt: skip
     if path is not None:  # timm's own filter resamples the position embedding to img_size
         kwargs.update(pretrained=True, pretrained_cfg_overlay=dict(file=str(path)))
     try:
