@@ -12,9 +12,10 @@ Variants trained with ``data.wide_crop_prob > 0`` have seen such wide crops.
 from a whole image is coarse (a 96-px view of a 640-px image). Each step predicts the
 pose on the crop around the current box and replaces the box with the box of the 11
 Tango keypoints and the body origin projected with that pose (:func:`pose_box`) — the
-very box the box IoU is scored against. A model trained with loose crops
-(``data.loose_crop_prob``) predicts the target's position from the too-wide,
-off-centre crops of a first pass, so the box tightens step by step.
+very box the box IoU is scored against. From a box near the target this is precise;
+from a coarse first box it converges only if the pose head places the target well in
+too-wide, off-centre crops, which loose training crops (``data.loose_crop_prob``) are
+for (what it gives on the CPU demo: docs/demo.md, E13–E15).
 """
 
 from __future__ import annotations
@@ -39,14 +40,15 @@ from ..geometry import (
     invert_affine,
     project_points,
 )
+from ..losses.keypoints import MIN_DEPTH_M
 from .images import InputSpec, make_inputs
 from .timing import StageTimer
 
 MASK_THRESHOLD = 0.5
+"""Default probability above which a mask pixel counts as target."""
 THRESHOLD_RANGE = Interval(0.0, 1.0, low_open=True, high_open=True)
 """Valid mask probability thresholds: 0 would take every pixel (the whole image as the box),
 1 none."""
-"""Default probability above which a mask pixel counts as target."""
 
 
 def whole_image_box(image_size: tuple[int, int]) -> Tensor:
@@ -144,9 +146,12 @@ _BODY_POINTS = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.f
 def keypoint_box(R_cam_obj: Tensor, t_cam_obj: Tensor, camera: Camera) -> Tensor:
     """Boxes ``(B, 4)`` float64 of the 11 Tango keypoints and the body origin seen with
     poses ``(R (B, 3, 3), t (B, 3))`` through ``camera`` (distorted), clipped to the image:
-    the ground-truth box of the box IoU when the pose is the label's."""
+    the ground-truth box of the box IoU when the pose is the label's. A predicted pose's
+    points are kept at least :data:`~paidvit.losses.keypoints.MIN_DEPTH_M` in front of the
+    camera (a label pose's always are)."""
     x_cam = _BODY_POINTS @ R_cam_obj.to(torch.float64).transpose(-1, -2)
     x_cam = x_cam + t_cam_obj.to(torch.float64)[:, None]  # (B, 12, 3)
+    x_cam = torch.cat((x_cam[..., :2], x_cam[..., 2:].clamp_min(MIN_DEPTH_M)), dim=-1)
     uv = project_points(x_cam, camera.K, camera.dist)  # (B, 12, 2)
     return box_from_points(uv, camera.image_size)
 
