@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from .cli_args import int_in
-from .config import Config, config_to_yaml, load_config
+from .config import config_to_yaml, load_config
 from .constants import MAX_LOCALIZE_REFINE, MAX_TTA
 
 
@@ -44,13 +43,6 @@ def add_refine_argument(parser: argparse.ArgumentParser) -> None:
         help="refine the model's own boxes N times: pose on the crop, box of the projected "
         "keypoints (0: the mask head's box; default: the checkpoint's eval.localize_refine)",
     )
-
-
-def with_refine(cfg: Config, refine: int | None) -> Config:
-    """``cfg`` with ``eval.localize_refine = refine`` (unchanged for None)."""
-    if refine is None:
-        return cfg
-    return dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, localize_refine=refine))
 
 
 def _show(args: argparse.Namespace) -> int:

@@ -16,18 +16,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..constants import MIN_BOX_SIDE_PX, TANGO_KEYPOINTS_M, UNIT_QUATERNION_TOLERANCE
+from ..constants import MIN_BOX_SIDE_PX, UNIT_QUATERNION_TOLERANCE
 from ..errors import UserError
 from ..files import write_json
 from ..geometry import box_from_points, speedplus_label_to_pose
 from .images import image_size_from_header, mask_outline, read_mask
 from .speedplus import Camera, SampleRecord, SpeedPlusRoot, canonical_split, open_speedplus
-from .views import keypoint_outline
+from .views import BODY_POINTS_M, keypoint_outline
 
 logger = logging.getLogger(__name__)
 
 SKIPPED_FILE = "skipped_samples.json"
-_BODY_POINTS = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
 
 
 @dataclass(frozen=True)
@@ -108,7 +107,7 @@ def _pose_problems(record: SampleRecord, camera: Camera) -> list[str]:
         return [f"translation behind the camera (z = {t[2]:.6g} m)"]
     R, t_ = speedplus_label_to_pose(torch.tensor(q, dtype=torch.float64),
                                     torch.tensor(t, dtype=torch.float64))  # fmt: skip
-    if ((_BODY_POINTS @ R.T + t_)[:, 2] <= 0).any():
+    if ((BODY_POINTS_M @ R.T + t_)[:, 2] <= 0).any():
         return ["keypoints behind the camera"]
     box = box_from_points(keypoint_outline(R, t_, camera).points, camera.image_size)
     if min(box[2] - box[0], box[3] - box[1]) < MIN_BOX_SIDE_PX:

@@ -46,8 +46,10 @@ from ..geometry import (
 )
 from .speedplus import Camera
 
-_KEYPOINTS_AND_ORIGIN = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
-KEYPOINTS_M = _KEYPOINTS_AND_ORIGIN[:-1]
+BODY_POINTS_M = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
+"""``(12, 3)`` float64 the 11 Tango keypoints and the body origin (body frame, metres):
+the points whose box bounds the target without a mask."""
+KEYPOINTS_M = BODY_POINTS_M[:-1]
 """``(11, 3)`` float64 the Tango keypoints (body frame, metres)."""
 _IDENTITY = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=torch.float64)
 _IDENTITY_NP = _IDENTITY.numpy()
@@ -139,7 +141,7 @@ def keypoint_outline(R_cam_obj: Tensor, t_cam_obj: Tensor, camera: Camera) -> Ou
     """The 11 Tango keypoints and the body origin projected (with distortion), clamped to
     the image. Points more than :data:`MAX_FIELD_TAN` off axis are first pulled back to
     it along their direction, so that they land on the right image border."""
-    x_cam = _KEYPOINTS_AND_ORIGIN @ R_cam_obj.T + t_cam_obj  # (12, 3), z > 0
+    x_cam = BODY_POINTS_M @ R_cam_obj.T + t_cam_obj  # (12, 3), z > 0
     tan = x_cam[:, :2].norm(dim=-1) / x_cam[:, 2]
     shrink = (MAX_FIELD_TAN / tan.clamp_min(1e-12)).clamp(max=1.0)
     x_cam = torch.cat((x_cam[:, :2] * shrink[:, None], x_cam[:, 2:]), dim=-1)
@@ -174,12 +176,12 @@ def draw_jitter(rng: np.random.Generator, cfg: DataConfig, train: bool) -> Jitte
     theta = math.radians(rng.uniform(-cfg.se2_max_deg, cfg.se2_max_deg))
     if not train:
         return Jitter(cfg.pad, (0.0, 0.0), False, 0.0)
-    # the loose crop's numbers come last, so configs from before it draw as they did
-    loose = rng.uniform() < cfg.loose_crop_prob
-    loose_pad = math.exp(rng.uniform(math.log(cfg.train_pad_max), math.log(cfg.loose_pad_max)))
-    loose_shift = rng.uniform(-cfg.loose_shift, cfg.loose_shift, size=2)
-    if loose:
-        pad, shift = loose_pad, loose_shift
+    if cfg.loose_crop_prob > 0.0:  # drawn last: the draws above stay as they were without
+        loose = rng.uniform() < cfg.loose_crop_prob
+        loose_pad = math.exp(rng.uniform(math.log(cfg.train_pad_max), math.log(cfg.loose_pad_max)))
+        loose_shift = rng.uniform(-cfg.loose_shift, cfg.loose_shift, size=2)
+        if loose:
+            pad, shift = loose_pad, loose_shift
     return Jitter(float(pad), (float(shift[0]), float(shift[1])), bool(wide), theta)
 
 

@@ -19,6 +19,7 @@ read test labels.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
@@ -77,6 +78,13 @@ def default_box_sources(model: nn.Module, boxes_file: str | Path | None = None) 
     if boxes_file is not None:
         return [TRUTH, FILE]
     return [TRUTH, MASK] if getattr(model, "mask_head", None) is not None else [TRUTH]
+
+
+def with_refine(cfg: Config, refine: int | None) -> Config:
+    """``cfg`` with ``eval.localize_refine = refine`` (``--refine N``; unchanged for None)."""
+    if refine is None:
+        return cfg
+    return dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, localize_refine=refine))
 
 
 def check_box_sources(

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..cli_args import MAX_WORKERS, int_in
-from ..config_cli import add_refine_argument, add_set_argument, add_tta_argument, with_refine
+from ..config_cli import add_refine_argument, add_set_argument, add_tta_argument
 from ..files import check_output_dir, check_output_file
 
 if TYPE_CHECKING:
@@ -121,6 +121,7 @@ def _label_free_predictions(args: argparse.Namespace) -> list:
     from ..inference.tta import check_tta
     from ..train import load_model_from_checkpoint
     from ..train.runtime import resolve_device
+    from .boxes import with_refine
     from .evaluation import checkpoint_file
     from .unlabelled import EvalSettings, predict_unlabelled
 

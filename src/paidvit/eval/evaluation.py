@@ -23,14 +23,20 @@ from typing import Any
 
 from ..adapt.record import adapted_summary
 from ..config import Config
-from ..config_cli import with_refine
 from ..data import SpeedPlusRoot, open_speedplus
 from ..data.checks import prepare_records
 from ..data.speedplus import canonical_split
 from ..errors import UserError
 from ..inference.tta import check_tta
 from ..models import PaidViT
-from .boxes import TRUTH, BoxSource, check_box_sources, default_box_sources, label_free_source
+from .boxes import (
+    TRUTH,
+    BoxSource,
+    check_box_sources,
+    default_box_sources,
+    label_free_source,
+    with_refine,
+)
 from .predictions import DomainPredictions, check_poses, write_predictions_csv
 from .runner import EvalSettings, predict_domain
 from .tables import results_table, write_tables

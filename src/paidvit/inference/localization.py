@@ -29,8 +29,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from ..config_bounds import Interval
-from ..constants import TANGO_KEYPOINTS_M
 from ..data.speedplus import Camera
+from ..data.views import BODY_POINTS_M
 from ..errors import UserError
 from ..geometry import (
     apply_affine,
@@ -140,16 +140,13 @@ class Localization:
     mask_boxes: Tensor
 
 
-_BODY_POINTS = torch.tensor((*TANGO_KEYPOINTS_M, (0.0, 0.0, 0.0)), dtype=torch.float64)
-
-
 def keypoint_box(R_cam_obj: Tensor, t_cam_obj: Tensor, camera: Camera) -> Tensor:
     """Boxes ``(B, 4)`` float64 of the 11 Tango keypoints and the body origin seen with
     poses ``(R (B, 3, 3), t (B, 3))`` through ``camera`` (distorted), clipped to the image:
     the ground-truth box of the box IoU when the pose is the label's. A predicted pose's
     points are kept at least :data:`~paidvit.losses.keypoints.MIN_DEPTH_M` in front of the
     camera (a label pose's always are)."""
-    x_cam = _BODY_POINTS @ R_cam_obj.to(torch.float64).transpose(-1, -2)
+    x_cam = BODY_POINTS_M @ R_cam_obj.to(torch.float64).transpose(-1, -2)
     x_cam = x_cam + t_cam_obj.to(torch.float64)[:, None]  # (B, 12, 3)
     x_cam = torch.cat((x_cam[..., :2], x_cam[..., 2:].clamp_min(MIN_DEPTH_M)), dim=-1)
     uv = project_points(x_cam, camera.K, camera.dist)  # (B, 12, 2)
