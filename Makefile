@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test test-slow lint format venv clean demo lab gpu-check
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py src/paidvit/data/_jpeg_region.c
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[dev]"

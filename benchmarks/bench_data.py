@@ -15,8 +15,10 @@ torch thread, for
   (``configs/g3.yaml``: the plain and the weak view of one crop, the SE(2) view, FPM,
   mask targets), ViT-B/16 input (224 px, mask 56), reduced-scale JPEG decoding on;
 * **before**: the worker decodes the PNG mask, builds mask targets in every stage and
-  applies the photometric augmentation and FPM itself (``data.augment_device: cpu``,
-  ``data.mask_index: false``, ``data.thumb_index: false``); **after**: the mask's box and
+  applies the photometric augmentation and FPM itself and decodes whole JPEGs
+  (``data.augment_device: cpu``, ``data.mask_index: false``, ``data.thumb_index: false``,
+  ``data.region_decode: false``); **after**: only the part of the JPEG the views read
+  is decoded (``data.region_decode``), the mask's box and
   pixels come from the split's mask index and the FPM partner from its thumbnail index
   (raw JPEGs; both written beside the labels once), mask targets only where the stage
   has a mask head, and the worker ships the drawn augmentation for the device
@@ -69,6 +71,7 @@ from common import (
 from paidvit import files
 from paidvit.config import load_config
 from paidvit.data import PoseDataset, build_crop_cache, collate_pose_batch, open_speedplus
+from paidvit.data.decoding import REGION_DECODING
 from paidvit.data.mask_index import (
     MaskIndex,
     index_folder_in_root,
@@ -118,6 +121,7 @@ def dataset(
     """The training dataset of ``stage`` on ``root`` at input side ``img`` (patch ``patch``),
     as the pipeline was before the device augmentation or as it is after it."""
     cfg = load_config(CONFIGS / f"{stage}.yaml")
+    cfg.data.region_decode = after
     opened = open_speedplus(root)
     records = opened.split("train")
     index, thumbs = None, None
@@ -233,7 +237,8 @@ def markdown(result: dict) -> str:
         f"with 1 OpenCV and 1 torch thread, on CPU {m['cpu']}; {m['date_utc']}, torch "
         f"{m['torch']}, git {m['git']}, load average (1, 5, 15 min) "
         f"{m['load_average_start']} at the start and {result['load_average_end']} at the end. "
-        f"GPU training rate (samples/s): {rates}, {result['gpu_rate_source']}.",
+        f"GPU training rate (samples/s): {rates}, {result['gpu_rate_source']}. *After* "
+        f"decodes {result.get('region_decoding', 'whole JPEGs (no record)')}.",
         "",
         "| pipeline | source | samples per CPU-second | CPU ms/sample | samples/s (wall) "
         "| goal | × before (CPU) | workers per GPU |",
@@ -328,8 +333,12 @@ def main() -> None:
             profile(args, stage, source)
         return
     machine = machine_info(1)
+    region = ("only the region the views read (libjpeg-turbo's crop and skip, the C "
+              "extension)" if REGION_DECODING else "whole JPEGs (the region "
+              "decoder's C extension is not built)")  # fmt: skip
     result = {"n": args.n, "batch": args.batch, "repeats": args.repeats, "machine": machine,
-              **measure(args, cache), "load_average_end": common.load_average()}  # fmt: skip
+              **measure(args, cache), "load_average_end": common.load_average(),
+              "region_decoding": region}  # fmt: skip
     print(markdown(result))
     print(write_json(result, RESULTS_DIR, "data"))
     if args.write_docs:

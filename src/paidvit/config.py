@@ -187,6 +187,9 @@ class DataConfig:
     loose_shift: float = ranged(0.5, ge=0.0, le=2.0)
     reduced_decode: bool = True
     """Decode JPEGs at 1/2, 1/4 or 1/8 scale when every view's crop allows it."""
+    region_decode: bool = True
+    """Decode only the part of a JPEG that a sample's views read (libjpeg-turbo's crop and
+    skip: the same pixels, fewer inverse DCTs; docs/data.md). False decodes whole images."""
     cache: str | None = text(None)
     """A crop cache folder written by ``paidvit data cache`` (None: read the raw images)."""
     num_workers: int = ranged(4, ge=0, le=256)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import shutil
 
 import cv2
@@ -163,6 +164,25 @@ def test_reduced_decoding_keeps_targets_and_image_content(mini) -> None:
         ]
         assert np.abs(low[0] - low[1]).mean() * 0.25 < 3 / 255, i
     assert max(reductions) >= 4  # the test does exercise reduced decoding
+
+
+@pytest.mark.parametrize("reduced", [True, False])
+def test_region_decoding_gives_every_view_the_same_pixels(mini, reduced: bool) -> None:
+    """Decoding only where the warps read (``data.region_decode``) changes no pixel of any
+    view: plain, weak and SE(2), whole-image crops and crops that leave the image."""
+    data = {**ALL_GEOMETRY, "wide_crop_prob": 0.2, "jitter_shift": 0.6,
+            "reduced_decode": reduced}  # fmt: skip
+    region = make_dataset(mini, img_size=48, data=data, seed=3)
+    whole = make_dataset(mini, img_size=48, data={**data, "region_decode": False}, seed=3)
+    origins = []
+    decode = region.source.decode
+    region.source.decode = lambda *a: origins.append((src := decode(*a)).origin) or src
+    for epoch, i in itertools.product(range(3), range(len(region))):
+        a, b = region[(epoch, i)], whole[(epoch, i)]
+        for view in ("plain", "weak", "rotated"):
+            torch.testing.assert_close(a[view]["image"], b[view]["image"], rtol=0, atol=0)
+    regions = [o for o in origins if o != (0, 0)]
+    assert len(regions) > len(origins) // 2  # most samples really decoded a region
 
 
 @pytest.mark.parametrize("reduction", [2, 4, 8])

@@ -21,7 +21,13 @@ import pytest
 from paidvit.cli import main
 from paidvit.constants import MAX_IMAGE_PIXELS
 from paidvit.data import check_dataset
-from paidvit.data.decoding import decode_any, decode_gray, png_problem, read_header
+from paidvit.data.decoding import (
+    decode_any,
+    decode_gray,
+    decode_gray_region,
+    png_problem,
+    read_header,
+)
 from paidvit.errors import UserError, one_line
 from paidvit.inference.images import read_image
 from tests.train.conftest import train_args
@@ -114,6 +120,83 @@ def test_strict_jpeg_decoding_gives_opencvs_pixels(tmp_path, color, shape):
     path.write_bytes(_jpeg(_picture(*shape, color=color)))
     for r, flags in _REDUCED.items():
         np.testing.assert_array_equal(decode_gray(path, r), cv2.imread(str(path), flags))
+
+
+def test_the_region_decoder_is_built():
+    """The C extension is what makes training decode only the crop (docs/data.md); a
+    build without it falls back silently, so the suite insists on it."""
+    from paidvit.data import decoding
+
+    assert decoding.REGION_DECODING, "paidvit.data._jpeg_region was not built (libjpeg-dev?)"
+
+
+@pytest.mark.parametrize("color", [False, True])
+@pytest.mark.parametrize("shape", [(200, 320), (199, 317), (13, 7)])
+def test_a_region_decode_gives_the_whole_decodes_pixels(tmp_path, color, shape):
+    path = tmp_path / "img.jpg"
+    path.write_bytes(_jpeg(_picture(*shape, color=color)))
+    rng = np.random.default_rng(1)
+    for r in _REDUCED:
+        whole = decode_gray(path, r)
+        h, w = whole.shape
+        for _ in range(6):
+            x0, y0 = int(rng.integers(-5, w)), int(rng.integers(-5, h))
+            x1, y1 = x0 + int(rng.integers(1, w + 5)), y0 + int(rng.integers(1, h + 5))
+            pixels, (x, y) = decode_gray_region(path, r, (x0, y0, x1, y1))
+            ph, pw = pixels.shape
+            np.testing.assert_array_equal(pixels, whole[y : y + ph, x : x + pw])
+            cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+            if cx1 > cx0 and cy1 > cy0:  # the clipped region is inside what came back
+                assert x <= cx0 and x + pw >= cx1 and y <= cy0 and y + ph >= cy1
+            if (x, y, pw, ph) != (0, 0, w, h):
+                assert y == cy0 and ph == cy1 - cy0  # rows are exact, whole only if asked
+            assert pixels.flags.writeable
+
+
+def test_a_region_starts_at_an_imcu_column_and_its_own_row(tmp_path):
+    big = cv2.resize(_picture(), (1920, 1200), interpolation=cv2.INTER_CUBIC)
+    path = tmp_path / "big.jpg"
+    path.write_bytes(_jpeg(big))
+    pixels, (x, y) = decode_gray_region(path, 1, (803, 5, 864, 21))
+    assert (x, y) == (800, 5) and pixels.shape[0] == 16 and 64 <= pixels.shape[1] < 1920
+
+
+@pytest.mark.parametrize("case", sorted(JPEG_DAMAGE))
+def test_damage_before_or_inside_the_region_is_refused(tmp_path, case):
+    path = tmp_path / "img.jpg"
+    path.write_bytes(JPEG_DAMAGE[case](_jpeg()))
+    with pytest.raises(UserError, match=r"img\.jpg: corrupt JPEG \(.+\)") as info:
+        decode_gray_region(path, 1, (100, 180, 140, 200))  # the bottom rows: damage above
+    assert "\n" not in str(info.value)
+
+
+def test_damage_below_the_region_does_not_change_its_pixels(tmp_path):
+    """Rows below the region are not read (they cannot change its pixels): the region of
+    a JPEG truncated at half decodes as the sound file's; the whole decode refuses it."""
+    sound = _jpeg()
+    path = tmp_path / "img.jpg"
+    path.write_bytes(sound[: len(sound) // 2])
+    pixels, (x, y) = decode_gray_region(path, 1, (40, 8, 80, 24))
+    (tmp_path / "sound.jpg").write_bytes(sound)
+    whole = decode_gray(tmp_path / "sound.jpg")
+    np.testing.assert_array_equal(pixels, whole[y : y + 16, x : x + pixels.shape[1]])
+    with pytest.raises(UserError, match="corrupt JPEG"):
+        decode_gray(path)
+
+
+def test_other_formats_and_no_extension_give_the_whole_image(tmp_path, monkeypatch):
+    from paidvit.data import decoding
+
+    png = tmp_path / "img.png"
+    cv2.imwrite(str(png), _picture())
+    pixels, offset = decode_gray_region(png, 2, (10, 10, 20, 20))
+    assert offset == (0, 0)
+    np.testing.assert_array_equal(pixels, decode_gray(png, 2))
+    jpg = tmp_path / "img.jpg"
+    jpg.write_bytes(_jpeg())
+    monkeypatch.setattr(decoding, "_jpeg_region", None)
+    pixels, offset = decode_gray_region(jpg, 1, (10, 10, 20, 20))
+    assert offset == (0, 0) and pixels.shape == (200, 320)
 
 
 # --- PNG --------------------------------------------------------------------------------

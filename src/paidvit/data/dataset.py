@@ -189,7 +189,7 @@ class PoseDataset(Dataset):
     ) -> SampleSource:
         if cache is None:
             return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated, mask_index,
-                             mask_targets, thumb_index)  # fmt: skip
+                             mask_targets, thumb_index, self.data_cfg.region_decode)  # fmt: skip
         from .cache import CacheSource
 
         source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode,

@@ -16,6 +16,14 @@ prints libjpeg's warning on stderr; it decodes whatever dimensions a header clai
    libpng's warning for ancillary chunks, and OpenCV's decode (libpng's errors: missing
    image data, a broken zlib stream) must succeed;
 4. other formats (TIFF, BMP, PGM) are decoded by OpenCV after the header check.
+
+:func:`decode_gray_region` decodes only the part of a JPEG a crop samples, with
+libjpeg-turbo's ``jpeg_crop_scanline`` and ``jpeg_skip_scanlines`` through the small C
+extension ``paidvit.data._jpeg_region`` (built at install time against the system's
+libjpeg-turbo; no Python binding exposes these calls). It is as strict as the whole
+decode — every byte of the file is still entropy-decoded and every libjpeg warning is an
+error — and its pixels are the whole decode's. Where the extension could not be built,
+:data:`REGION_DECODING` is False and the whole image is decoded instead.
 """
 
 from __future__ import annotations
@@ -36,6 +44,14 @@ from PIL import Image, UnidentifiedImageError
 from ..constants import MAX_IMAGE_PIXELS
 from ..errors import UserError
 from ..files import regular_file
+
+try:
+    from . import _jpeg_region
+except ImportError:  # built without libjpeg-turbo's headers: whole decodes only
+    _jpeg_region = None
+
+REGION_DECODING: bool = _jpeg_region is not None
+"""Whether :func:`decode_gray_region` decodes only the region (the C extension is built)."""
 
 _REDUCED = {
     1: cv2.IMREAD_GRAYSCALE,
@@ -157,9 +173,44 @@ def decode_gray(path: Path, reduction: int = 1) -> np.ndarray:
     too large.
     """
     data, header = _read(path)
+    return _decode_gray(data, header, reduction, path)
+
+
+def _decode_gray(data: bytes, header: ImageHeader, reduction: int, path: Path) -> np.ndarray:
     if header.format == "JPEG":
         return _decode_jpeg(data, header, reduction, path)
     return _cv2_decode(data, _REDUCED[reduction], header, path)
+
+
+def decode_gray_region(
+    path: Path, reduction: int, region: tuple[int, int, int, int]
+) -> tuple[np.ndarray, tuple[int, int]]:
+    """The part of :func:`decode_gray`'s ``1/reduction`` decode that covers ``region``.
+
+    Args:
+        region: ``(x0, y0, x1, y1)`` half-open, in pixels of the ``1/reduction`` image;
+            clipped to that image.
+    Returns:
+        ``(pixels, (x, y))``: the decoded pixels and their top-left corner in the
+        ``1/reduction`` image. A JPEG (with :data:`REGION_DECODING`) gives exactly the
+        clipped region's rows and at least its columns (libjpeg starts them at an iMCU
+        boundary); any other image, or a region that is empty after clipping or is the
+        whole image, gives the whole decode at ``(0, 0)``. The pixels are those of
+        :func:`decode_gray` either way.
+    Raises :class:`UserError` naming the file, as :func:`decode_gray`.
+    """
+    data, header = _read(path)
+    w, h = (math.ceil(n / reduction) for n in header.size)
+    x0, y0 = max(region[0], 0), max(region[1], 0)
+    x1, y1 = min(region[2], w), min(region[3], h)
+    whole = x1 <= x0 or y1 <= y0 or (x1 - x0, y1 - y0) == (w, h)
+    if header.format != "JPEG" or _jpeg_region is None or whole:
+        return _decode_gray(data, header, reduction, path), (0, 0)
+    try:
+        raw, x, y, cw, ch = _jpeg_region.decode_gray_region(data, reduction, x0, y0, x1, y1)
+    except ValueError as exc:
+        raise UserError(f"{path}: corrupt JPEG ({exc})") from None
+    return np.frombuffer(raw, np.uint8).reshape(ch, cw), (x, y)
 
 
 def decode_any(path: Path) -> np.ndarray:

@@ -3,15 +3,16 @@
 An :class:`ImageSource` is a decoded array together with the affine that maps
 full-image pixels onto its pixels: a full decode (identity), a reduced-scale JPEG decode
 (libjpeg DCT scaling, as ``cv2.IMREAD_REDUCED_GRAYSCALE_r``, pixel map
-``u' = (u + 0.5)/r − 0.5``) or a crop cache region. Decoding is strict
+``u' = (u + 0.5)/r − 0.5``), the part of one that a sample's warps read
+(:func:`read_gray_region`) or a crop cache region. Decoding is strict
 (:mod:`paidvit.data.decoding`). :func:`warp` composes the view's full-image → input affine with the
 source's inverse, so every view is resampled exactly once from whatever was decoded.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 import cv2
@@ -20,8 +21,8 @@ import torch
 from torch import Tensor
 
 from ..files import regular_file
-from ..geometry import compose_affine_np, invert_affine_np, resize_affine
-from .decoding import decode_gray, read_header
+from ..geometry import invert_affine_np, resize_affine
+from .decoding import decode_gray, decode_gray_region, read_header
 
 REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
 """Decoding scale denominators of libjpeg's DCT scaling (JPEG; other formats are resized)."""
@@ -37,16 +38,15 @@ class ImageSource:
 
     Attributes:
         pixels: ``(h, w)`` uint8 grayscale (or a 0/255 mask).
-        from_image: ``(2, 3)`` float64 affine, full-image pixels → ``pixels`` coordinates.
+        from_image: ``(2, 3)`` float64 affine, full-image pixels → the decode's pixel grid.
+        origin: ``(x, y)`` the grid position of ``pixels[0, 0]``: ``(0, 0)`` for a whole
+            decode, the region's corner for a decode of only a region
+            (:func:`read_gray_region`). Integers, so a warp's arithmetic stays exact.
     """
 
     pixels: np.ndarray
     from_image: Tensor
-
-    @cached_property
-    def to_image(self) -> np.ndarray:
-        """``(2, 3)`` float64 the inverse affine, ``pixels`` coordinates → full-image pixels."""
-        return invert_affine_np(self.from_image.numpy())
+    origin: tuple[int, int] = (0, 0)
 
 
 def reduction_for(min_crop_side_px: float, out_size: int) -> int:
@@ -61,6 +61,37 @@ def read_gray(path: Path, reduction: int = 1) -> ImageSource:
     """Decode a grayscale image at ``1/reduction`` scale, strictly
     (:func:`~paidvit.data.decoding.decode_gray`); :class:`UserError` if unreadable."""
     return ImageSource(decode_gray(path, reduction), _REDUCED[reduction])
+
+
+def read_gray_region(path: Path, reduction: int, box: tuple[float, ...]) -> ImageSource:
+    """What :func:`read_gray` gives, decoded only where a bilinear warp reads inside ``box``.
+
+    ``box`` = ``(u0, v0, u1, v1)``, full-image pixel coordinates of the points the warps
+    sample (:func:`footprint`). The decoded region holds every pixel a bilinear sample of
+    a point in the box reads, with one pixel to spare for the warp's fixed-point
+    rounding; pixels outside it are left undecoded (a warp that stays inside the box
+    cannot tell). Strict, :class:`UserError` if unreadable
+    (:func:`~paidvit.data.decoding.decode_gray_region`).
+    """
+    if not all(math.isfinite(c) for c in box):
+        return read_gray(path, reduction)
+    s = 1.0 / reduction
+    off = 0.5 * s - 0.5  # u' = (u + 0.5)/r - 0.5 (geometry.resize_affine)
+    u0, v0, u1, v1 = (c * s + off for c in box)
+    region = (math.floor(u0) - 1, math.floor(v0) - 1, math.floor(u1) + 3, math.floor(v1) + 3)
+    pixels, origin = decode_gray_region(path, reduction, region)
+    return ImageSource(pixels, _REDUCED[reduction], origin)
+
+
+def footprint(image_to_out: list[Tensor], out_size: int) -> tuple[float, float, float, float]:
+    """``(u0, v0, u1, v1)``: the full-image box of the points that warps of the affines
+    ``image_to_out`` (full image → ``out_size``² output pixels) sample — where the output
+    pixel centres 0 … ``out_size − 1`` land."""
+    n = out_size - 1.0
+    corners = np.array([[0.0, n, 0.0, n], [0.0, 0.0, n, n], [1.0, 1.0, 1.0, 1.0]])
+    points = np.concatenate([invert_affine_np(A.numpy()) @ corners for A in image_to_out], 1)
+    lo, hi = points.min(axis=1), points.max(axis=1)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 def read_mask(path: Path) -> np.ndarray:
@@ -107,6 +138,10 @@ def mask_outline(mask: np.ndarray, hull: bool = True) -> np.ndarray | None:
     return hull.astype(np.float64) + (x0, y0)
 
 
+_MAP_GRID = 1024.0
+"""The output → source map is rounded to 1/1024 px (OpenCV interpolates at 1/32 px)."""
+
+
 def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray:
     """Resample ``source`` into a square ``(out_size, out_size)`` uint8 image.
 
@@ -114,10 +149,25 @@ def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray
         source: decoded pixels and their full-image affine.
         image_to_out: ``(2, 3)`` float64 affine from full-image pixels to output pixels.
     Pixels outside the decoded array are 0. Bilinear interpolation.
+
+    OpenCV is given the output → source map itself, rounded to 1/1024 px: its coordinate
+    arithmetic is then exact, so a source holding only a region of a decode (an integer
+    ``origin``) gives the pixels the whole decode gives.
     """
-    M = compose_affine_np(image_to_out.numpy(), source.to_image)
+    (a, b, c), (d, e, f) = image_to_out.tolist()
+    (p, q, r), (s, t, u) = source.from_image.tolist()
+    a, b, d, e = e / (det := a * e - b * d), -b / det, -d / det, a / det  # out → image
+    c, f = -(a * c + b * f), -(d * c + e * f)
+    ox, oy = source.origin
+    M = np.array(
+        [
+            [p * a + q * d, p * b + q * e, p * c + q * f + r],
+            [s * a + t * d, s * b + t * e, s * c + t * f + u],
+        ]
+    )  # out → decode grid
+    M = np.round(M * _MAP_GRID) / _MAP_GRID - ((0.0, 0.0, ox), (0.0, 0.0, oy))
     return cv2.warpAffine(
-        source.pixels, M, (out_size, out_size), flags=cv2.INTER_LINEAR,
+        source.pixels, M, (out_size, out_size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0,
     )  # fmt: skip
 

@@ -3,8 +3,9 @@
 A source opens one record and gives the target outline, the mask (as an
 :class:`~paidvit.data.images.ImageSource`, only when mask targets are wanted) and, once
 the views' crops are known, the image to warp each view from. The raw source decodes the
-JPEG once per sample at the largest reduction that every view's crop allows
-(``data.reduced_decode``), takes the mask's outline and pixels from the split's
+JPEG once per sample, at the largest reduction that every view's crop allows
+(``data.reduced_decode``) and only where the views' warps read (``data.region_decode``);
+it takes the mask's outline and pixels from the split's
 :class:`~paidvit.data.mask_index.MaskIndex` when it has the mask (else from the PNG) and
 an FPM partner from the split's :class:`~paidvit.data.thumb_index.ThumbIndex` when it
 has the image (else from a 1/8 decode of the JPEG: the same pixels).
@@ -25,7 +26,15 @@ from torch import Tensor
 from ..errors import UserError
 from ..geometry import resize_affine
 from .fpm import PARTNER_REDUCTION
-from .images import ImageSource, mask_outline, read_gray, read_mask, reduction_for
+from .images import (
+    ImageSource,
+    footprint,
+    mask_outline,
+    read_gray,
+    read_gray_region,
+    read_mask,
+    reduction_for,
+)
 from .mask_index import MaskIndex
 from .speedplus import Camera, SampleRecord
 from .thumb_index import ThumbIndex
@@ -95,6 +104,8 @@ class RawSource:
     Args:
         camera: the dataset's camera.
         reduced_decode: decode JPEGs at reduced scale when every view's crop allows.
+        region_decode: decode only the part of the JPEG that the views' warps read
+            (the same pixels; ``data.region_decode``).
         rotated_views: the mask outline must bound the mask in rotated frames (the
             convex hull); False takes the bounding rectangle's corners (cheaper).
         mask_index: where to read masks without decoding them (None: decode the PNGs).
@@ -110,10 +121,11 @@ class RawSource:
         mask_index: MaskIndex | None = None,
         mask_targets: bool = True,
         thumb_index: ThumbIndex | None = None,
+        region_decode: bool = True,
     ) -> None:
         self.camera = camera
         self.thumb_index = thumb_index
-        self.reduced_decode = reduced_decode
+        self.reduced_decode, self.region_decode = reduced_decode, region_decode
         self.rotated_views = rotated_views
         self.mask_index, self.mask_targets = mask_index, mask_targets
 
@@ -140,11 +152,15 @@ class RawSource:
         return OpenedSample(outline, mask_source, images)
 
     def decode(self, record: SampleRecord, geoms: list[ViewGeometry], out_size: int) -> ImageSource:
-        """The image decoded once, at the largest reduction all the views allow."""
+        """The image decoded once, at the largest reduction all the views allow, and
+        (``region_decode``) only where their warps read."""
         r = 1
         if self.reduced_decode:
             r = reduction_for(min(float(g.crop[2]) for g in geoms), out_size)
         with _damaged_file_hint(record):
+            if self.region_decode:
+                box = footprint([g.image_to_input(out_size) for g in geoms], out_size)
+                return read_gray_region(record.image_path, r, box)
             return read_gray(record.image_path, r)
 
     def partner(self, record: SampleRecord) -> np.ndarray:
