@@ -184,6 +184,36 @@ def test_damage_below_the_region_does_not_change_its_pixels(tmp_path):
         decode_gray(path)
 
 
+def test_random_damage_is_refused_or_decoded_never_a_crash(tmp_path):
+    """Fuzz the C extension's error path: bytes flipped, cut or inserted anywhere (header
+    included) give a UserError or pixels of the requested shape, in this process."""
+    sound = _jpeg()
+    rng = np.random.default_rng(5)
+    path = tmp_path / "img.jpg"
+    outcomes = set()
+    for _ in range(300):
+        b = bytearray(sound)
+        i = int(rng.integers(2, len(b)))
+        kind = int(rng.integers(3))
+        if kind == 0:
+            b[i : i + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        elif kind == 1:
+            b = b[:i]
+        else:
+            b[i:i] = rng.integers(0, 256, 16, dtype=np.uint8).tobytes()
+        path.write_bytes(bytes(b))
+        r = int(rng.choice([1, 2, 4, 8]))
+        try:
+            pixels, _ = decode_gray_region(path, r, (3, 20 // r, 90 // r, 150 // r))
+        except UserError as exc:
+            assert "\n" not in str(exc)
+            outcomes.add("refused")
+        else:
+            assert pixels.ndim == 2 and pixels.size > 0
+            outcomes.add("decoded")
+    assert outcomes == {"refused", "decoded"}
+
+
 def test_other_formats_and_no_extension_give_the_whole_image(tmp_path, monkeypatch):
     from paidvit.data import decoding
 

@@ -1,16 +1,18 @@
 /* Strict grey JPEG decoding of a region, at a DCT-scaled size (libjpeg-turbo >= 1.5).
  *
  * The one thing no Python binding here exposes: libjpeg-turbo's jpeg_crop_scanline and
- * jpeg_skip_scanlines, which decode only the columns and rows a crop needs. Rows above
- * and below the region are entropy-decoded but not inverse-transformed; every byte of the
- * file is still read, and every libjpeg warning ("Corrupt JPEG data", "Premature end of
- * JPEG file") is an error, as simplejpeg's strict=True (paidvit.data.decoding).
+ * jpeg_skip_scanlines, which decode only the columns and rows a crop needs (docs/data.md,
+ * "Only the region the views read"). Rows above the region are entropy-decoded but not
+ * inverse-transformed; rows below it are not read (they cannot change its pixels). Every
+ * libjpeg warning met on the way ("Corrupt JPEG data", "Premature end of JPEG file") is
+ * an error, as simplejpeg's strict=True in paidvit.data.decoding, and libjpeg's fatal
+ * errors return here through setjmp/longjmp (which a ctypes binding could not do).
  *
  * decode_gray_region(data, denom, x0, y0, x1, y1) -> (pixels: bytearray, x, y, w, h)
  *   data: the JPEG file's bytes; denom: 1, 2, 4 or 8 (libjpeg's scale_denom);
- *   x0, y0, x1, y1: the wanted region in scaled pixels, half-open, already inside the
- *   scaled image. The decoded region contains it: x is moved down to an iMCU column and
- *   w rounded up by libjpeg, rows are exact. pixels: h rows of w bytes.
+ *   x0, y0, x1, y1: the wanted region in scaled pixels, half-open, inside the scaled
+ *   image. The decoded region contains it: x is moved down to an iMCU column and w
+ *   rounded up by libjpeg, rows are exact. pixels: h rows of w bytes.
  * Raises ValueError with libjpeg's message for anything it cannot decode cleanly.
  */
 #define PY_SSIZE_T_CLEAN
@@ -58,7 +60,7 @@ static PyObject *decode_gray_region(PyObject *self, PyObject *args) {
     strict_error_mgr err;
     PyObject *volatile out = NULL;
     JDIMENSION x = (JDIMENSION)x0, w = (JDIMENSION)(x1 - x0);
-    int failed = 0, outside = 0;
+    volatile int failed = 0, outside = 0;
 
     cinfo.err = jpeg_std_error(&err.pub);
     err.pub.error_exit = fail;
@@ -126,8 +128,11 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_jpeg_region",
-    "Strict grey JPEG region decoding with libjpeg-turbo's crop and skip.", -1, methods,
+    PyModuleDef_HEAD_INIT,
+    .m_name = "_jpeg_region",
+    .m_doc = "Strict grey JPEG region decoding with libjpeg-turbo's crop and skip.",
+    .m_size = -1,
+    .m_methods = methods,
 };
 
 PyMODINIT_FUNC PyInit__jpeg_region(void) { return PyModule_Create(&module); }

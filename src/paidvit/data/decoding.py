@@ -20,10 +20,12 @@ prints libjpeg's warning on stderr; it decodes whatever dimensions a header clai
 :func:`decode_gray_region` decodes only the part of a JPEG a crop samples, with
 libjpeg-turbo's ``jpeg_crop_scanline`` and ``jpeg_skip_scanlines`` through the small C
 extension ``paidvit.data._jpeg_region`` (built at install time against the system's
-libjpeg-turbo; no Python binding exposes these calls). It is as strict as the whole
-decode — every byte of the file is still entropy-decoded and every libjpeg warning is an
-error — and its pixels are the whole decode's. Where the extension could not be built,
-:data:`REGION_DECODING` is False and the whole image is decoded instead.
+libjpeg-turbo; no Python binding exposes these calls). Its pixels are the whole
+decode's. Every row up to the region's last is read as strictly as in a whole decode
+(rows above it are entropy-decoded, every libjpeg warning is an error); rows below it
+cannot change its pixels and are not read, so damage wholly below a crop is not
+reported there (``paidvit data check`` decodes whole files). Where the extension could
+not be built, :data:`REGION_DECODING` is False and the whole image is decoded instead.
 """
 
 from __future__ import annotations
