@@ -158,9 +158,10 @@ def _loader_figures(ctx: Context, model_rate: float, timings: dict, cpu: dict, n
         Figure(
             label="G3 loader CPU side per worker, after ÷ before the device augmentation",
             ratio=per_cpu_s["after"] / per_cpu_s["before"],
-            meaning="samples per CPU-second of one worker when it only decodes, warps, reads "
-            "the mask and thumbnail indexes and draws the augmentation (for the GPU), vs "
-            "augmenting itself, decoding PNG masks and the FPM partner's JPEG",
+            meaning="samples per CPU-second of one worker when it only decodes the crop's "
+            "region, warps, reads the mask and thumbnail indexes and draws the augmentation "
+            "(for the GPU), vs augmenting itself, decoding whole JPEGs, PNG masks and the "
+            "FPM partner's JPEG",
             absolute=f"{per_cpu_s['after']:.1f} vs {per_cpu_s['before']:.1f} samples per "
             f"CPU-second ({after:.1f} vs {before:.1f} per wall-second)",
             rounds=round_ratios(cpu["before"][setting.warmup :], cpu["after"][setting.warmup :]),
