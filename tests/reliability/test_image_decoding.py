@@ -42,10 +42,19 @@ def _picture(h: int = 200, w: int = 320, color: bool = False) -> np.ndarray:
     return np.dstack([gray, np.roll(gray, 3, 0), np.roll(gray, 5, 1)]) if color else gray
 
 
-def _jpeg(image: np.ndarray | None = None) -> bytes:
-    ok, buf = cv2.imencode(".jpg", _picture() if image is None else image)
+def _jpeg(image: np.ndarray | None = None, params: tuple[int, ...] = ()) -> bytes:
+    ok, buf = cv2.imencode(".jpg", _picture() if image is None else image, list(params))
     assert ok
     return buf.tobytes()
+
+
+JPEG_KINDS = {
+    "baseline": (),
+    "progressive": (cv2.IMWRITE_JPEG_PROGRESSIVE, 1),
+    "restart markers": (cv2.IMWRITE_JPEG_RST_INTERVAL, 3),
+    "4:4:4": (cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444),
+}
+"""Encodings a region decode must handle like a whole decode (4:4:4 matters in colour)."""
 
 
 def _chunk(kind: bytes, body: bytes) -> bytes:
@@ -130,11 +139,12 @@ def test_the_region_decoder_is_built():
     assert decoding.REGION_DECODING, "paidvit.data._jpeg_region was not built (libjpeg-dev?)"
 
 
+@pytest.mark.parametrize("kind", sorted(JPEG_KINDS))
 @pytest.mark.parametrize("color", [False, True])
 @pytest.mark.parametrize("shape", [(200, 320), (199, 317), (13, 7)])
-def test_a_region_decode_gives_the_whole_decodes_pixels(tmp_path, color, shape):
+def test_a_region_decode_gives_the_whole_decodes_pixels(tmp_path, color, shape, kind):
     path = tmp_path / "img.jpg"
-    path.write_bytes(_jpeg(_picture(*shape, color=color)))
+    path.write_bytes(_jpeg(_picture(*shape, color=color), JPEG_KINDS[kind]))
     rng = np.random.default_rng(1)
     for r in _REDUCED:
         whole = decode_gray(path, r)
