@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from paidvit.geometry import (
@@ -38,3 +39,9 @@ def test_a_scale_and_shift_inverts_exactly_as_lapack_does() -> None:
         lin_inv = np.linalg.inv(A[:, :2])
         expected = np.concatenate((lin_inv, -(lin_inv @ A[:, 2])[:, None]), 1)
         np.testing.assert_array_equal(invert_affine_np(A), expected)
+
+
+def test_a_singular_linear_part_is_refused() -> None:
+    for M in ([[1.0, 2.0], [2.0, 4.0]], [[0.0, 0.0], [0.0, 1.0]]):
+        with pytest.raises(np.linalg.LinAlgError):
+            invert_affine_np(np.array([[*M[0], 1.0], [*M[1], 2.0]]))

@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from ..files import regular_file
-from ..geometry import invert_affine_np, resize_affine
+from ..geometry import compose_affine_np, invert_affine_np, resize_affine
 from .decoding import decode_gray, decode_gray_region, read_header
 
 REDUCTIONS: tuple[int, ...] = (1, 2, 4, 8)
@@ -154,18 +154,10 @@ def warp(source: ImageSource, image_to_out: Tensor, out_size: int) -> np.ndarray
     arithmetic is then exact, so a source holding only a region of a decode (an integer
     ``origin``) gives the pixels the whole decode gives.
     """
-    (a, b, c), (d, e, f) = image_to_out.tolist()
-    (p, q, r), (s, t, u) = source.from_image.tolist()
-    a, b, d, e = e / (det := a * e - b * d), -b / det, -d / det, a / det  # out → image
-    c, f = -(a * c + b * f), -(d * c + e * f)
-    ox, oy = source.origin
-    M = np.array(
-        [
-            [p * a + q * d, p * b + q * e, p * c + q * f + r],
-            [s * a + t * d, s * b + t * e, s * c + t * f + u],
-        ]
-    )  # out → decode grid
-    M = np.round(M * _MAP_GRID) / _MAP_GRID - ((0.0, 0.0, ox), (0.0, 0.0, oy))
+    out_to_image = invert_affine_np(image_to_out.numpy())
+    M = compose_affine_np(source.from_image.numpy(), out_to_image)  # out → decode grid
+    M = np.round(M * _MAP_GRID) / _MAP_GRID
+    M[:, 2] -= source.origin  # exact: integers off numbers on a 1/1024 grid
     return cv2.warpAffine(
         source.pixels, M, (out_size, out_size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0,

@@ -119,11 +119,19 @@ def compose_affine_np(A_second: np.ndarray, A_first: np.ndarray) -> np.ndarray:
 
 
 def invert_linear_np(M: np.ndarray) -> np.ndarray:
-    """Inverse ``(2, 2)`` of a ``(2, 2)`` numpy matrix; a diagonal one without LAPACK (the
-    same numbers, ``1/a`` on the diagonal, in a tenth of the time)."""
-    if M[0, 1] == 0.0 and M[1, 0] == 0.0:
-        return np.array([[1.0 / M[0, 0], 0.0], [0.0, 1.0 / M[1, 1]]])
-    return np.linalg.inv(M)
+    """Inverse ``(2, 2)`` of a ``(2, 2)`` numpy matrix, in closed form without LAPACK
+    (adjugate over determinant; a diagonal one as ``1/a`` on the diagonal): a few µs where
+    ``np.linalg.inv`` takes tens for one small matrix. Raises ``np.linalg.LinAlgError``
+    for a singular one."""
+    (a, b), (c, d) = M.tolist()
+    if b == 0.0 and c == 0.0:
+        if a == 0.0 or d == 0.0:
+            raise np.linalg.LinAlgError("singular 2x2 matrix")
+        return np.array([[1.0 / a, 0.0], [0.0, 1.0 / d]])
+    det = a * d - b * c
+    if det == 0.0:
+        raise np.linalg.LinAlgError("singular 2x2 matrix")
+    return np.array([[d / det, -b / det], [-c / det, a / det]])
 
 
 def invert_affine_np(A: np.ndarray) -> np.ndarray:
