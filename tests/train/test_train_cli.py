@@ -163,3 +163,16 @@ def test_val_every_steps_validates_between_epoch_ends_once_per_step(tmp_path, sp
     assert main(args) == 0  # 2 epochs of 6 steps: validations at 4, 6, 8, 12 (not 12 twice)
     records = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in records if r["event"] == "val"] == [4, 6, 8, 12]
+
+
+def test_training_says_when_the_region_decoder_is_missing(monkeypatch, caplog, tmp_path,
+                                                          speedplus_mini):  # fmt: skip
+    from paidvit.train import data_setup
+
+    monkeypatch.setattr(data_setup, "REGION_DECODING", False)
+    assert main(train_args(speedplus_mini, tmp_path / "run", "--set", "train.max_steps=1")) == 0
+    assert "paidvit.data._jpeg_region is not built" in caplog.text
+    caplog.clear()
+    off = ["--set", "train.max_steps=1", "--set", "data.region_decode=false"]
+    assert main(train_args(speedplus_mini, tmp_path / "off", *off)) == 0
+    assert "_jpeg_region" not in caplog.text  # asked for whole decodes: nothing to say

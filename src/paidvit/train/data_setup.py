@@ -40,6 +40,7 @@ from ..data import (
     prepare_records,
     write_skipped,
 )
+from ..data.decoding import REGION_DECODING
 from ..data.gpu_augment import DeviceAugment
 from ..data.mask_index import MaskIndex, ensure_mask_index
 from ..data.speedplus import canonical_split
@@ -259,4 +260,9 @@ def build_train_data(
         "data: %d training samples (%d batches/epoch/rank), validation %s",
         len(train_set), steps, {v.domain: len(v.entries) for v in val},
     )  # fmt: skip
+    if cfg.data.region_decode and not REGION_DECODING and cfg.data.cache is None:
+        logger.warning("data.region_decode: the C extension paidvit.data._jpeg_region is not "
+                       "built (no C compiler or libjpeg-dev when paidvit was installed), so "
+                       "whole JPEGs are decoded; reinstall with them for ~1.4x the samples per "
+                       "worker (README, Installation)")  # fmt: skip
     return TrainData(train, steps, val, train_set.device_augment())
