@@ -40,3 +40,12 @@ def test_turned_by_45_degrees_the_ellipse_box_is_the_exact_ellipse_s():
     x1, y1, x2, y2 = _turned_box("ellipse", 45.0).tolist()
     exact = math.sqrt((w**2 + h**2) / 2)
     assert exact * (1 - 2e-3) <= x2 - x1 <= exact and exact * (1 - 2e-3) <= y2 - y1 <= exact
+
+
+@pytest.mark.parametrize("region", [True, False])
+def test_the_adaptation_source_follows_data_region_decode(speedplus_mini, region):
+    from paidvit.adapt.data import BoxOutlineSource
+    from paidvit.data import open_speedplus
+
+    camera = open_speedplus(speedplus_mini).camera
+    assert BoxOutlineSource(camera, {}, True, "ellipse", region).region_decode is region

@@ -71,3 +71,12 @@ def test_cli_cache(mini, tmp_path: Path, capsys) -> None:
     meta = json.loads((out / "meta.json").read_text())
     assert meta["splits"] == {"sunlamp": 6} and meta["size"] == 64
     assert str(out) in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("region", [True, False])
+def test_the_caches_raw_fallback_follows_data_region_decode(mini, cache_dir: Path, region):
+    """Views a cached region does not cover are decoded from the JPEG, with the config's
+    ``data.region_decode`` like the raw source."""
+    ds = make_dataset(mini, cache=cache_dir, data={"region_decode": region})
+    assert ds.source.raw.region_decode is region
+    assert make_dataset(mini, data={"region_decode": region}).source.region_decode is region

@@ -94,9 +94,9 @@ class BoxOutlineSource(RawSource):
 
     def __init__(
         self, camera: Camera, boxes: Mapping[str, Tensor], reduced_decode: bool,
-        outline: str = "ellipse",
+        outline: str = "ellipse", region_decode: bool = True,
     ) -> None:  # fmt: skip
-        super().__init__(camera, reduced_decode, rotated_views=True)
+        super().__init__(camera, reduced_decode, rotated_views=True, region_decode=region_decode)
         self.boxes, self.outline = boxes, outline
 
     def open(self, record: SampleRecord, R_cam_obj: Tensor, t_cam_obj: Tensor) -> OpenedSample:
@@ -121,7 +121,7 @@ def adapt_dataset(model: PaidViT, cfg: Config, crops: UnlabelledCrops, camera: C
         depth_ref_m=model.depth_ref_m,
     )  # fmt: skip
     dataset.source = BoxOutlineSource(camera, crops.boxes, data_cfg.reduced_decode,
-                                      cfg.adapt.box_outline)  # fmt: skip
+                                      cfg.adapt.box_outline, data_cfg.region_decode)  # fmt: skip
     return dataset
 
 

@@ -254,12 +254,13 @@ class CacheSource:
         camera: Camera,
         reduced_decode: bool,
         mask_targets: bool = True,
+        region_decode: bool = True,
     ) -> None:
         self.folder = Path(folder)
         meta = read_meta(self.folder, camera, CACHE_VERSION)
         self.size, self.region, self.camera = int(meta["size"]), float(meta["region"]), camera
         self.mask_targets = mask_targets
-        self.raw = RawSource(camera, reduced_decode)
+        self.raw = RawSource(camera, reduced_decode, region_decode=region_decode)
         self._arrays: dict[str, tuple[np.ndarray, ...]] = {}
         self._rows = self._lookup(records)  # checks every file it reads (cache_files)
 

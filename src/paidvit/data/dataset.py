@@ -189,11 +189,12 @@ class PoseDataset(Dataset):
     ) -> SampleSource:
         if cache is None:
             return RawSource(self.camera, self.data_cfg.reduced_decode, self.rotated, mask_index,
-                             mask_targets, thumb_index, self.data_cfg.region_decode)  # fmt: skip
+                             mask_targets, thumb_index,
+                             region_decode=self.data_cfg.region_decode)  # fmt: skip
         from .cache import CacheSource
 
         source = CacheSource(cache, self.records, self.camera, self.data_cfg.reduced_decode,
-                             mask_targets)  # fmt: skip
+                             mask_targets, region_decode=self.data_cfg.region_decode)  # fmt: skip
         pad = self.data_cfg.train_pad_min if self.train else self.data_cfg.pad
         needed = math.ceil(self.img_size * source.region / pad)
         if source.size < needed:

@@ -5,8 +5,9 @@ full-image pixels onto its pixels: a full decode (identity), a reduced-scale JPE
 (libjpeg DCT scaling, as ``cv2.IMREAD_REDUCED_GRAYSCALE_r``, pixel map
 ``u' = (u + 0.5)/r − 0.5``), the part of one that a sample's warps read
 (:func:`read_gray_region`) or a crop cache region. Decoding is strict
-(:mod:`paidvit.data.decoding`). :func:`warp` composes the view's full-image → input affine with the
-source's inverse, so every view is resampled exactly once from whatever was decoded.
+(:mod:`paidvit.data.decoding`). :func:`warp` composes the inverse of the view's full-image
+→ input affine with the source's own map (output pixel → decoded pixel), so every view is
+resampled exactly once from whatever was decoded.
 """
 
 from __future__ import annotations
