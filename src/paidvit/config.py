@@ -274,6 +274,9 @@ class TrainConfig:
     """``auto`` (bf16 on GPU, fp32 on CPU), ``fp32`` or ``bf16``."""
     compile: bool = False
     device: str = text("auto", r"auto|cpu|mps|cuda(:\d+)?", "auto, cpu, mps, cuda or cuda:N")
+    cpu_threads: int | None = ranged(None, ge=1)
+    """torch threads of a CPU run; null: the cores left by the loader workers (at least 1).
+    ``paidvit lab`` sets it to the faster of that and all cores, timed on the machine."""
     val_every_epochs: int = ranged(1, ge=1)
     val_every_steps: int | None = ranged(None, ge=1)
     """Also validate (and keep the best checkpoint) every this many steps (the lab's curve)."""

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from paidvit.cli import main
+from paidvit.demo.calibrate import thread_candidates
 from paidvit.demo.pipeline import EVAL_DOMAINS, RunOptions, run_demo, run_lab
 from paidvit.demo.recipes import RECIPES
 from paidvit.demo.summary import format_result
@@ -95,6 +96,9 @@ def test_lab_trains_for_a_budget_then_reuses_the_finished_run(tmp_path):
     assert first.budget is not None and first.budget.steps == first.cfg.train.max_steps
     stored = json.loads((tmp_path / "lab_budget.json").read_text())
     assert stored["steps"] == first.budget.steps
+    assert first.cfg.train.cpu_threads in thread_candidates(first.cfg)  # the calibrated count
+    config_yaml = (tmp_path / "run" / "config.yaml").read_text()
+    assert f"cpu_threads: {first.cfg.train.cpu_threads}" in config_yaml
     summary_md = (tmp_path / "summary.md").read_text()
     assert "learning curve over the budget" in summary_md
     assert "synthetic/validation, full-SO(3) goal: median E_R" in summary_md
@@ -117,6 +121,8 @@ def test_cpu_threads_leave_a_core_per_loader_worker():
         for workers in (0, 1, cores + 3):
             cfg = load_config(None, ["train.device=cpu", f"data.num_workers={workers}"])
             assert set_cpu_threads(cfg) == max(1, cores - workers)
+        cfg = load_config(None, ["train.device=cpu", "data.num_workers=1", "train.cpu_threads=3"])
+        assert set_cpu_threads(cfg) == 3  # an explicit count wins
     finally:
         torch.set_num_threads(before)
 

@@ -91,3 +91,32 @@ def seconds_per_step(cfg: Config, root: SpeedPlusRoot, *, steps: int = 4, warmup
         "calibration: %.3f s per step of %d images (median of %d)", median, batch_size, len(times)
     )
     return median
+
+
+def thread_candidates(cfg: Config) -> list[int]:
+    """The torch thread counts the lab times on a CPU: the cores the loader workers leave
+    and all cores (one count where they agree or ``train.cpu_threads`` is set)."""
+    from ..train.runtime import available_cores, cpu_threads
+
+    if cfg.train.cpu_threads is not None:
+        return [cfg.train.cpu_threads]
+    return sorted({cpu_threads(None, cfg.data.num_workers), available_cores()})
+
+
+def fastest_threads(cfg: Config, root: SpeedPlusRoot) -> tuple[int, float]:
+    """``(threads, seconds per step)`` of the fastest of :func:`thread_candidates` on a CPU.
+
+    On 2 cores with one loader worker, 2 threads were 6–12 % faster than 1 on the idle
+    machine (docs/demo.md); 1 was faster under load, hence timing both. torch is left at
+    the chosen count.
+    """
+    timed: dict[int, float] = {}
+    for threads in thread_candidates(cfg):
+        torch.set_num_threads(threads)
+        timed[threads] = seconds_per_step(cfg, root)
+    best = min(timed, key=timed.__getitem__)
+    if len(timed) > 1:
+        rates = ", ".join(f"{n} threads {s:.3f} s" for n, s in timed.items())
+        logger.info("calibration: %s; %d torch threads", rates, best)
+    torch.set_num_threads(best)
+    return best, timed[best]

@@ -260,18 +260,18 @@ def _data(recipe: Recipe, options: RunOptions, seconds: dict[str, float]) -> Pat
 
 
 def set_cpu_threads(cfg: Config) -> int:
-    """On a CPU run, torch threads = available cores − loader workers (at least 1).
+    """On a CPU run, torch threads = ``train.cpu_threads``, or the cores the loader workers
+    leave (at least 1); on CUDA nothing changes. Returns torch's thread count.
 
-    On 2 cores with one loader worker, 1 torch thread trained 15–20 % faster than 2
-    (docs/demo.md); on CUDA nothing changes. Returns torch's thread count.
+    On 2 cores with one loader worker, 1 torch thread trained the demo 15–20 % faster than
+    2 on a busy machine (docs/demo.md); the lab times both (:func:`lab_threads`).
     """
-    import os
-
     import torch
 
+    from ..train.runtime import cpu_threads
+
     if _device_type(cfg.train.device) == "cpu":
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        torch.set_num_threads(max(1, (cores or 1) - cfg.data.num_workers))
+        torch.set_num_threads(cpu_threads(cfg.train.cpu_threads, cfg.data.num_workers))
     return torch.get_num_threads()
 
 
@@ -317,7 +317,7 @@ def lab_config(recipe: Recipe, options: RunOptions) -> tuple[Config, LabBudget |
     """A new lab run's config (steps from the budget, validation every 10 minutes of it)
     and its budget, or the stored ones of a started run (no budget with ``--steps``)."""
     from ..data import open_speedplus
-    from .calibrate import seconds_per_step
+    from .calibrate import fastest_threads, seconds_per_step
 
     run_dir = options.out / "run"
     if run_state(run_dir) != "new":
@@ -334,13 +334,19 @@ def lab_config(recipe: Recipe, options: RunOptions) -> tuple[Config, LabBudget |
         write_json(options.out / BUDGET_FILE, None)  # no budget (replaces an older run's)
         return build_config(recipe, options, options.steps), None
     probe = recipe_config(recipe, options)  # times a few steps of the run's config
-    set_cpu_threads(probe)  # as the run will
-    per_step = seconds_per_step(probe, open_speedplus(options.out / "data"))
+    root = open_speedplus(options.out / "data")
+    threads = None
+    if _device_type(probe.train.device) == "cpu":  # the faster thread count, kept in the config
+        threads, per_step = fastest_threads(probe, root)
+    else:
+        per_step = seconds_per_step(probe, root)
     budget = LabBudget.from_rate(options.budget_s or recipe.budget_s or 3600.0, per_step)
     logger.info("lab budget %.0f s at %.3f s/step: %d steps", budget.budget_s, per_step,
                 budget.steps)  # fmt: skip
     cfg = build_config(recipe, options, budget.steps)
     cfg.train.val_every_steps = budget.val_every_steps
+    if threads is not None:
+        cfg.train.cpu_threads = threads
     write_json(options.out / BUDGET_FILE, budget.to_dict())
     return cfg, budget
 

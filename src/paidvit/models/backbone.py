@@ -19,6 +19,7 @@ from torch import Tensor, nn
 
 from ..config import BackboneConfig
 from ..errors import UserError
+from .fastpool import use_fast_max_pool
 from .pretrained import resolve_weights
 
 logger = logging.getLogger(__name__)
@@ -85,6 +86,7 @@ class VitBackbone(nn.Module):
     def __init__(self, cfg: BackboneConfig) -> None:
         super().__init__()
         self.vit = _create_timm_model(cfg)
+        use_fast_max_pool(self.vit)  # a hybrid stem's pool: same results, faster on CPU
         self.num_prefix_tokens = int(getattr(self.vit, "num_prefix_tokens", 0))
         if not getattr(self.vit, "has_class_token", self.num_prefix_tokens > 0):
             raise UserError(

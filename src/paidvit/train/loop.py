@@ -144,6 +144,8 @@ def _prepare_run_dir(env: DistEnv, run: RunDir, resume: bool) -> FolderLock | No
 
 def _train(cfg: Config, env: DistEnv, run: RunDir, resume: bool, progress: bool) -> TrainResult:
     set_deterministic(cfg.train.deterministic)
+    if env.device.type == "cpu" and cfg.train.cpu_threads is not None:
+        torch.set_num_threads(cfg.train.cpu_threads)
     ckpt = load_checkpoint(run.last) if resume else None
     changes = model_config_changes(ckpt["config"], cfg) if ckpt is not None else []
     if changes:

@@ -41,6 +41,18 @@ def resolve_device(name: str, local_rank: int = 0) -> torch.device:
         raise UserError(f"config key 'train.device': unknown device {name!r}") from None
 
 
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def cpu_threads(threads: int | None, num_workers: int) -> int:
+    """torch threads for a CPU run: ``threads``, or the cores the loader workers leave (≥ 1)."""
+    return threads if threads is not None else max(1, available_cores() - num_workers)
+
+
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
     """The autocast dtype, or None for plain fp32.
 
