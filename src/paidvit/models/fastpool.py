@@ -1,12 +1,14 @@
-"""A faster CPU max pooling for the hybrid backbones' CNN stems, same results.
+"""A faster CPU max pooling, without gradients, for the hybrid backbones' CNN stems.
 
 PyTorch's CPU ``max_pool2d`` on contiguous (NCHW) tensors is a scalar loop: in the lab's
-hybrid ViT-Ti at 96 px, the stem's 3×3 / stride-2 pool took 23 ms per 16 images, more
-than the 7×7 convolution before it (9 ms): about a tenth of a training step.
-:class:`FastMaxPool2d` computes the same maximum: without gradients as the elementwise
-maximum of the ``k × k`` strided views (vectorised), with gradients by the channels-last
-kernel (vectorised over channels). Both give exactly the values of ``max_pool2d``; the
-gradient goes to one maximal input of each window, as ``max_pool2d``'s does.
+hybrid ViT-Ti at 96 px, the stem's 3×3 / stride-2 pool took 18–23 ms per 16 images,
+more than the 7×7 convolution before it (9 ms). Without gradients (the weak teacher's
+view in training, validation, evaluation, inference) :class:`FastMaxPool2d` computes the
+same maximum as the elementwise maximum of the ``k × k`` strided views, vectorised:
+about 4 ms (``benchmarks/bench_stem.py``, docs/benchmarks.md). With gradients it calls
+``max_pool2d`` as before: the channels-last kernel and a strided-views autograd function
+were both slower there on these shared cores, once the backward pass is counted.
+Values are exactly ``max_pool2d``'s (NaN included) on either path.
 
 :func:`use_fast_max_pool` swaps it in for timm's ``MaxPool2dSame`` (the ``same``-padded
 pool of the ``*_r_*`` hybrids) and plain ``nn.MaxPool2d`` modules; on CUDA the module
@@ -75,13 +77,9 @@ class FastMaxPool2d(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         x = self._pad(x)
-        if x.device.type != "cpu" or x.dim() != 4:
-            return F.max_pool2d(x, self.kernel_size, self.stride)
-        if not (torch.is_grad_enabled() and x.requires_grad):
+        if x.device.type == "cpu" and not (torch.is_grad_enabled() and x.requires_grad):
             return _max_of_views(x, self.kernel_size, self.stride)
-        pooled = F.max_pool2d(x.contiguous(memory_format=torch.channels_last),
-                              self.kernel_size, self.stride)  # fmt: skip
-        return pooled.contiguous()
+        return F.max_pool2d(x, self.kernel_size, self.stride)
 
 
 def _replacement(module: nn.Module) -> FastMaxPool2d | None:
