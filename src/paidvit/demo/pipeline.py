@@ -264,7 +264,8 @@ def set_cpu_threads(cfg: Config) -> int:
     leave (at least 1); on CUDA nothing changes. Returns torch's thread count.
 
     On 2 cores with one loader worker, 1 torch thread trained the demo 15–20 % faster than
-    2 on a busy machine (docs/demo.md); the lab times both (:func:`lab_threads`).
+    2 on a busy machine (docs/demo.md); the lab times both
+    (:func:`~paidvit.demo.calibrate.fastest_threads`).
     """
     import torch
 
